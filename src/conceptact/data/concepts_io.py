@@ -1,0 +1,245 @@
+"""Episode-level concept annotations: the ``meta/concepts.json`` sidecar.
+
+The file holds a version, the schema (ordered classes with named values) and, per episode, the value
+name of each annotated class. Values are stored by name, not index, so re-ordering a class's values
+in a later schema cannot silently change what an episode means. A class may be missing for an episode
+(it trains as ``UNKNOWN_CONCEPT``, masked out of the concept loss).
+
+Every frame of an episode carries its episode's concepts (paper, "Episode-to-Step Concept Mapping"),
+so nothing per-frame is stored; :meth:`ConceptAnnotations.encode` is the mapping φ.
+
+Every write is atomic (temp file + ``os.replace``) and keeps the previous file as
+``concepts.json.bak``; a validation error raises before anything touches the disk.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+from conceptact.concepts import ConceptSchema
+from conceptact.data.format import CONCEPTS_PATH, read_json, write_json
+
+CONCEPTS_VERSION = 1
+BACKUP_SUFFIX = ".bak"
+
+EpisodeValues = dict[str, str]
+
+
+class ConceptAnnotations:
+    """A schema plus per-episode values; every mutation validates against schema and episode range."""
+
+    def __init__(
+        self,
+        schema: ConceptSchema,
+        episodes: Mapping[int, Mapping[str, str | int | None]] | None = None,
+        num_episodes: int | None = None,
+    ):
+        self.schema = schema
+        self.num_episodes = num_episodes
+        self._values: dict[int, EpisodeValues] = {}
+        for ep, values in (episodes or {}).items():
+            self.set(ep, values)
+
+    # --- queries ----------------------------------------------------------------------------------
+    def get(self, episode: int) -> EpisodeValues:
+        """Class → value name for the classes annotated on ``episode`` (empty if none)."""
+        return dict(self._values.get(int(episode), {}))
+
+    def encode(self, episode: int) -> list[int]:
+        """Per-class value indices for ``episode``, ``-1`` where unknown (φ in the paper)."""
+        return self.schema.encode(self._values.get(int(episode), {}))
+
+    @property
+    def episodes(self) -> list[int]:
+        return sorted(self._values)
+
+    def is_complete(self, episode: int) -> bool:
+        return len(self._values.get(int(episode), {})) == len(self.schema)
+
+    def unannotated(self, num_episodes: int | None = None) -> list[int]:
+        """Episodes lacking at least one class (what the interactive prompt walks)."""
+        n = num_episodes if num_episodes is not None else self.num_episodes
+        if n is None:
+            raise ValueError("unannotated() needs the dataset's number of episodes")
+        return [e for e in range(n) if not self.is_complete(e)]
+
+    def value_counts(self) -> dict[str, dict[str, int]]:
+        counts = {c.name: dict.fromkeys(c.values, 0) for c in self.schema.classes}
+        for values in self._values.values():
+            for name, value in values.items():
+                counts[name][value] += 1
+        return counts
+
+    def coverage(self, num_episodes: int | None = None) -> dict:
+        n = num_episodes if num_episodes is not None else self.num_episodes
+        n = n if n is not None else (max(self._values, default=-1) + 1)
+        per_class = {c.name: sum(c.name in v for v in self._values.values()) for c in self.schema.classes}
+        complete = sum(self.is_complete(e) for e in range(n))
+        partial = sum(1 for e in range(n) if 0 < len(self._values.get(e, {})) < len(self.schema))
+        return {
+            "episodes": n,
+            "complete": complete,
+            "partial": partial,
+            "none": n - complete - partial,
+            "per_class": per_class,
+        }
+
+    # --- mutation ---------------------------------------------------------------------------------
+    def _check_episode(self, episode: int) -> int:
+        try:
+            ep = int(episode)
+        except (TypeError, ValueError):
+            ep = None
+        if ep is None or isinstance(episode, bool) or str(ep) != str(episode).strip():
+            raise ValueError(f"episode index must be an integer, got {episode!r}")
+        if ep < 0 or (self.num_episodes is not None and ep >= self.num_episodes):
+            top = "" if self.num_episodes is None else f" (dataset has episodes 0..{self.num_episodes - 1})"
+            raise ValueError(f"episode {ep} does not exist{top}")
+        return ep
+
+    def validated(self, values: Mapping[str, str | int | None]) -> EpisodeValues:
+        """Class/value names or numbers → canonical ``{class: value name}``; errors name class and value."""
+        unknown = [k for k in values if k not in self.schema.names]
+        if unknown:
+            raise ValueError(f"unknown concept class(es) {unknown}; schema has {self.schema.names}")
+        out: EpisodeValues = {}
+        for name, value in values.items():
+            if value is None or value == "":
+                continue
+            cls = self.schema[name]
+            v = value
+            if isinstance(v, str) and v not in cls.values and v.strip().isdigit():
+                v = int(v.strip())
+            out[name] = cls.values[cls.index(v)]
+        return out
+
+    def set(self, episode: int, values: Mapping[str, str | int | None], replace: bool = True) -> None:
+        """Set classes of one episode. ``replace=False`` refuses to change an existing different value."""
+        ep = self._check_episode(episode)
+        clean = self.validated(values)
+        current = self._values.setdefault(ep, {})
+        if not replace:
+            clashes = {k: (current[k], v) for k, v in clean.items() if k in current and current[k] != v}
+            if clashes:
+                raise ValueError(
+                    f"episode {ep}: already annotated differently {clashes} (old, new); "
+                    "pass replace/--replace to overwrite"
+                )
+        current.update(clean)
+        for name, value in values.items():  # explicit None clears a class
+            if value is None:
+                current.pop(name, None)
+        if not current:
+            del self._values[ep]
+
+    def update(self, assignments: Mapping[int, Mapping[str, str | int | None]], replace: bool = True) -> None:
+        """Apply many episodes at once, all-or-nothing: any bad entry leaves this object unchanged."""
+        trial = self.copy()
+        errors = []
+        for ep, values in assignments.items():
+            try:
+                trial.set(ep, values, replace=replace)
+            except ValueError as err:
+                errors.append(str(err))
+        if errors:
+            more = f" (and {len(errors) - 5} more)" if len(errors) > 5 else ""
+            raise ValueError("; ".join(errors[:5]) + more)
+        self._values = trial._values
+
+    def copy(self) -> ConceptAnnotations:
+        new = ConceptAnnotations(self.schema, num_episodes=self.num_episodes)
+        new._values = {e: dict(v) for e, v in self._values.items()}
+        return new
+
+    def with_schema(self, schema: ConceptSchema) -> ConceptAnnotations:
+        """Re-home the annotations in ``schema``; refuses if a stored class or value would be orphaned."""
+        orphans = []
+        for ep, values in sorted(self._values.items()):
+            for name, value in values.items():
+                if name not in schema.names:
+                    orphans.append(f"episode {ep}: class {name!r}")
+                elif value not in schema[name].values:
+                    orphans.append(f"episode {ep}: {name}={value!r}")
+        if orphans:
+            more = f" (and {len(orphans) - 5} more)" if len(orphans) > 5 else ""
+            raise ValueError(
+                "new concept schema would orphan existing annotations: "
+                + ", ".join(orphans[:5])
+                + more
+                + "; remove those annotations first"
+            )
+        new = ConceptAnnotations(schema, num_episodes=self.num_episodes)
+        new._values = {e: dict(v) for e, v in self._values.items()}
+        return new
+
+    # --- serialisation ----------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return {
+            "version": CONCEPTS_VERSION,
+            "schema": self.schema.to_list(),
+            "episodes": {str(e): dict(self._values[e]) for e in sorted(self._values)},
+        }
+
+    @classmethod
+    def from_dict(
+        cls, data: Mapping, num_episodes: int | None = None, where: str = CONCEPTS_PATH
+    ) -> ConceptAnnotations:
+        if not isinstance(data, Mapping) or "schema" not in data:
+            raise ValueError(f"{where}: expected an object with 'version', 'schema' and 'episodes'")
+        version = data.get("version")
+        if version != CONCEPTS_VERSION:
+            raise ValueError(
+                f"{where}: concepts version {version!r} is not supported (expected {CONCEPTS_VERSION})"
+            )
+        try:
+            schema = ConceptSchema.from_dict(data["schema"])
+            episodes = {int(k): v for k, v in (data.get("episodes") or {}).items()}
+            return cls(schema, episodes, num_episodes=num_episodes)
+        except (ValueError, KeyError, TypeError) as err:
+            msg = err.args[0] if err.args else err
+            raise ValueError(f"{where}: {msg}") from None
+
+    @classmethod
+    def load(cls, root: Path, num_episodes: int | None = None) -> ConceptAnnotations | None:
+        """The dataset's annotations, or ``None`` when it has no ``meta/concepts.json``."""
+        path = Path(root) / CONCEPTS_PATH
+        if not path.is_file():
+            return None
+        return cls.from_dict(read_json(path), num_episodes=num_episodes, where=str(path))
+
+    def save(self, root: Path) -> Path:
+        """Atomically replace ``meta/concepts.json``, first copying the previous one to ``.bak``."""
+        path = Path(root) / CONCEPTS_PATH
+        if path.is_file():
+            backup = path.with_name(path.name + BACKUP_SUFFIX)
+            tmp = backup.with_name(backup.name + ".tmp")
+            shutil.copyfile(path, tmp)
+            tmp.replace(backup)
+        write_json(path, self.to_dict())
+        return path
+
+
+def schema_from_values(
+    assignments: Iterable[Mapping[str, str]], order: list[str] | None = None
+) -> ConceptSchema:
+    """Infer a schema from observed values (first-seen order), for imports without ``--schema``."""
+    classes: dict[str, list[str]] = {name: [] for name in (order or [])}
+    for values in assignments:
+        for name, value in values.items():
+            if value is None or value == "":
+                continue
+            seen = classes.setdefault(name, [])
+            if str(value) not in seen:
+                seen.append(str(value))
+    few = {n: v for n, v in classes.items() if len(v) < 2}
+    if few:
+        raise ValueError(
+            f"cannot infer a concept schema: class(es) {few} have fewer than 2 distinct values; "
+            "give the schema explicitly (--schema FILE or --class NAME=V1,V2,...)"
+        )
+    return ConceptSchema.from_dict(classes)
+
+
+__all__ = ["ConceptAnnotations", "schema_from_values", "CONCEPTS_VERSION"]
