@@ -1,0 +1,151 @@
+r"""``conceptact annotate DATASET``: set episode concepts from a file, a task template, or a prompt.
+
+Examples::
+
+    conceptact annotate data/sort --class shape=cube,rectangle,cylinder --class color=red,green,blue,yellow \\
+        --template "Pick up the {color} {shape} and place it in area {target}" --class target=A,B
+    conceptact annotate data/sort --file concepts.csv      # episode_index,shape,color,target
+    conceptact annotate data/sort --interactive            # walks the unannotated episodes
+
+The schema comes from ``--schema``/``--class``, else from the dataset's ``meta/concepts.json``, else (file
+and template imports) from the values seen. Validation happens before anything is written; the write
+is atomic and keeps the previous ``concepts.json`` as ``concepts.json.bak``.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+from conceptact.cli.main import CLIError
+from conceptact.data.annotate import (
+    assignments_from_template,
+    canonicalise_case,
+    parse_schema,
+    prompt_episodes,
+    read_assignments,
+    template_fields,
+)
+from conceptact.data.concepts_io import ConceptAnnotations, schema_from_values
+from conceptact.data.format import CONCEPTS_PATH
+from conceptact.data.reader import LeRobotDataset
+from conceptact.data.video import decode_window, write_png
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "annotate",
+        help="set episode-level concept annotations of a dataset",
+        description=__doc__.splitlines()[0],
+    )
+    p.add_argument("dataset", type=Path, help="LeRobot dataset directory")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument(
+        "--file", type=Path, help="CSV (episode_index,<class>...) or JSON {episode: {class: value}}"
+    )
+    src.add_argument("--template", help='pattern over task strings, e.g. "Pick up the {color} {shape}"')
+    src.add_argument("--interactive", action="store_true", help="prompt for each unannotated episode")
+    p.add_argument("--schema", type=Path, help='JSON schema: {"color": ["red", ...], ...} or a concepts.json')
+    p.add_argument(
+        "--class",
+        dest="classes",
+        action="append",
+        default=[],
+        metavar="NAME=V1,V2,...",
+        help="add a concept class (repeatable, in order)",
+    )
+    p.add_argument("--replace", action="store_true", help="overwrite existing values that differ")
+    p.add_argument(
+        "--skip-unmatched",
+        action="store_true",
+        help="template: leave episodes whose task does not match unannotated instead of failing",
+    )
+    p.add_argument("--dry-run", action="store_true", help="validate and report; write nothing")
+    p.set_defaults(func=run)
+
+
+def _initial(ds: LeRobotDataset, args) -> ConceptAnnotations | None:
+    existing = ds.concepts
+    schema = parse_schema(args.schema, args.classes, base=existing.schema if existing else None)
+    if schema is not None and existing is not None:
+        return existing if schema == existing.schema else existing.with_schema(schema)  # raises on orphans
+    if schema is not None:
+        return ConceptAnnotations(schema, num_episodes=ds.num_episodes)
+    return existing
+
+
+def _proposals(ds: LeRobotDataset, args, ann: ConceptAnnotations | None) -> dict[int, dict[str, str]]:
+    if args.file is not None:
+        return read_assignments(args.file)
+    fields = template_fields(args.template)
+    if ann is not None:
+        unknown = [f for f in fields if f not in ann.schema.names]
+        if unknown:
+            raise CLIError(f"template placeholder(s) {unknown} are not concept classes {ann.schema.names}")
+    found, unmatched = assignments_from_template(ds.episode_tasks, args.template)
+    if unmatched and not args.skip_unmatched:
+        shown = ", ".join(f"{e}: {ds.episode_tasks[e]!r}" for e in unmatched[:3])
+        raise CLIError(
+            f"{len(unmatched)} episode task(s) do not match the template ({shown}"
+            f"{' ...' if len(unmatched) > 3 else ''}); use --skip-unmatched to leave them"
+        )
+    return found
+
+
+def _first_frames(ds: LeRobotDataset, out_dir: Path):
+    def paths(ep: int) -> list[Path]:
+        result = []
+        for key in ds.camera_keys:
+            video, from_ts = ds.video_location(ep, key)
+            frame = decode_window(video, from_ts, 1, ds.fps)[0]
+            result.append(write_png(out_dir / f"episode_{ep:06d}_{key.split('.')[-1]}.png", frame))
+        return result
+
+    return paths
+
+
+def _read_line() -> str | None:
+    line = sys.stdin.readline()
+    return None if line == "" else line.rstrip("\n")
+
+
+def run(args) -> int:
+    ds = LeRobotDataset(args.dataset, check_videos=False)
+    ann = _initial(ds, args)
+    if args.interactive:
+        if ann is None:
+            raise CLIError(f"{args.dataset}: no concept schema; give --schema FILE or --class NAME=V1,V2,...")
+        todo = ann.unannotated(ds.num_episodes)
+        if args.dry_run:
+            print(f"{len(todo)} of {ds.num_episodes} episodes lack some concept")
+            return 0
+        if ann is not ds.concepts:
+            ann.save(ds.root)  # a new/changed schema is stored before the first answer
+        frames_dir = Path(tempfile.mkdtemp(prefix="conceptact-annotate-"))
+        changed = prompt_episodes(
+            ann,
+            todo,
+            ds.episode_tasks,
+            _first_frames(ds, frames_dir),
+            _read_line,
+            sys.stdout,
+            lambda: ann.save(ds.root),
+        )
+        print(f"\nannotated {changed} episode(s); {len(ann.unannotated(ds.num_episodes))} still incomplete")
+        return 0
+    proposals = _proposals(ds, args, ann)
+    if ann is None:
+        order = template_fields(args.template) if args.template else None
+        ann = ConceptAnnotations(schema_from_values(proposals.values(), order), num_episodes=ds.num_episodes)
+    proposals = canonicalise_case(proposals, ann.schema)
+    ann.update(proposals, replace=args.replace)
+    cov = ann.coverage(ds.num_episodes)
+    verb = "would set" if args.dry_run else "set"
+    if not args.dry_run:
+        ann.save(ds.root)
+    print(
+        f"{verb} concepts for {len(proposals)} episode(s) in {ds.root / CONCEPTS_PATH}: "
+        f"{cov['complete']}/{cov['episodes']} complete, {cov['partial']} partial, {cov['none']} none"
+    )
+    return 0
