@@ -56,7 +56,8 @@ class VideoFileWriter:
         self._stream = self._container.add_stream(encoder, rate=self.fps, options=dict(options))
         self._stream.width, self._stream.height, self._stream.pix_fmt = self.width, self.height, PIX_FMT
         self.num_frames = 0
-        self.size_bytes = 0
+        self.size_bytes = 0  # bytes of packets muxed so far
+        self._muxed_packets = 0
 
     def append(self, frames: np.ndarray) -> tuple[float, float]:
         """Encode ``(T, H, W, 3)`` uint8 frames; returns the episode's (from_timestamp, to_timestamp)."""
@@ -77,7 +78,21 @@ class VideoFileWriter:
     def _mux(self, packets) -> None:
         for packet in packets:
             self.size_bytes += packet.size
+            self._muxed_packets += 1
             self._container.mux(packet)
+
+    @property
+    def estimated_bytes(self) -> float:
+        """File size once flushed.
+
+        The encoder holds back a look-ahead of frames, so those are extrapolated from the bytes per
+        muxed frame (or a 1:100 compression guess before the first packet).
+        """
+        pending = self.num_frames - self._muxed_packets
+        per_frame = (
+            self.size_bytes / self._muxed_packets if self._muxed_packets else self.height * self.width * 0.03
+        )
+        return self.size_bytes + pending * per_frame
 
     def close(self) -> None:
         if self._container is not None:
@@ -170,11 +185,13 @@ def decode_window(path: Path, from_ts: float, num_frames: int, fps: float) -> np
 
 
 def write_png(path: Path, image: np.ndarray) -> Path:
-    """Save one ``(H, W, 3)`` uint8 frame (used by the annotation prompt to show an episode's first frame)."""
-    import torch
-    from torchvision.io import write_png as _write_png
+    """Save one ``(H, W, 3)`` uint8 frame (the annotation prompt shows an episode's first frame).
+
+    Pillow is always present (matplotlib depends on it); torchvision's PNG writer is deprecated.
+    """
+    from PIL import Image
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    _write_png(torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1).contiguous(), str(path))
+    Image.fromarray(np.ascontiguousarray(image)).save(path)
     return path

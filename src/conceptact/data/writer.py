@@ -230,7 +230,7 @@ class LeRobotDatasetWriter:
     def _write_video(self, key: str, frames: np.ndarray) -> dict:
         v = self._videos.get(key)
         limit = self.info["video_files_size_in_mb"] * 1024**2
-        if v is not None and v["writer"].size_bytes >= limit:
+        if v is not None and v["writer"].estimated_bytes >= limit:
             v["writer"].close()
             chunk, file = _next_file(v["chunk"], v["file"], self.info["chunks_size"])
             v = None

@@ -1,0 +1,166 @@
+"""Concept annotations: the sidecar file, and import by template, file and interactive prompt."""
+
+from __future__ import annotations
+
+import io
+import json
+
+import pytest
+
+from conceptact.cli.main import main
+from conceptact.concepts import ConceptSchema
+from conceptact.data import ConceptAnnotations, LeRobotDataset
+from conceptact.data.annotate import assignments_from_template, parse_schema
+
+from .conftest import SCHEMA, make_dataset
+
+
+def test_writer_stores_episode_concepts_by_name(dataset_root):
+    data = json.loads((dataset_root / "meta/concepts.json").read_text())
+    assert data["version"] == 1 and data["schema"] == SCHEMA.to_list()
+    assert data["episodes"] == {
+        "0": {"shape": "cube", "color": "red"},
+        "1": {"shape": "cylinder", "color": "green"},
+    }
+    ann = LeRobotDataset(dataset_root).concepts
+    assert ann.encode(1) == [1, 1] and ann.encode(2) == [-1, -1]  # every frame of ep 1 maps to these
+
+
+def test_annotations_validate_and_map_numbers():
+    ann = ConceptAnnotations(SCHEMA, num_episodes=3)
+    ann.set(0, {"shape": "2", "color": 0})  # numbers are value indices
+    assert ann.get(0) == {"shape": "rectangle", "color": "red"}
+    ann.set(1, {"color": "blue"})
+    assert ann.coverage() == {
+        "episodes": 3,
+        "complete": 1,
+        "partial": 1,
+        "none": 1,
+        "per_class": {"shape": 1, "color": 2},
+    }
+    assert ann.value_counts()["color"] == {"red": 1, "green": 0, "blue": 1}
+    with pytest.raises(ValueError, match="already annotated differently"):
+        ann.set(1, {"color": "red"}, replace=False)
+    with pytest.raises(ValueError, match="index 5 out of range"):
+        ann.set(1, {"color": 5})
+    with pytest.raises(ValueError):  # all-or-nothing: the valid first entry is not applied either
+        ann.update({2: {"shape": "cube"}, 3: {"shape": "cube"}})
+    assert ann.get(2) == {}
+
+
+def test_schema_change_keeps_compatible_annotations():
+    ann = ConceptAnnotations(SCHEMA, {0: {"color": "green"}}, num_episodes=1)
+    bigger = ConceptSchema.from_dict({"color": ["blue", "green", "red", "yellow"], "zone": ["A", "B"]})
+    moved = ann.with_schema(bigger)
+    assert moved.encode(0) == [1, -1]  # stored by name, so reordering values keeps the meaning
+    with pytest.raises(ValueError, match="orphan.*episode 0: class 'color'"):
+        ann.with_schema(ConceptSchema.from_dict({"zone": ["A", "B"]}))
+
+
+def test_save_is_atomic_and_keeps_a_backup(tmp_path):
+    (tmp_path / "meta").mkdir()
+    ann = ConceptAnnotations(SCHEMA, {0: {"color": "red"}})
+    ann.save(tmp_path)
+    first = (tmp_path / "meta/concepts.json").read_bytes()
+    ann.set(0, {"color": "blue"})
+    ann.save(tmp_path)
+    assert (tmp_path / "meta/concepts.json.bak").read_bytes() == first
+    assert ConceptAnnotations.load(tmp_path).get(0) == {"color": "blue"}
+    assert sorted(p.name for p in (tmp_path / "meta").iterdir()) == ["concepts.json", "concepts.json.bak"]
+
+
+def test_template_regex_is_literal_and_whitespace_tolerant():
+    found, unmatched = assignments_from_template(
+        ["Pick up the red cube (zone A)", "pick up the  green   cylinder (zone B)", "Push the cube"],
+        "Pick up the {color} {shape} (zone {target})",
+    )
+    assert found == {
+        0: {"color": "red", "shape": "cube", "target": "A"},
+        1: {"color": "green", "shape": "cylinder", "target": "B"},
+    }
+    assert unmatched == [2]
+
+
+def test_cli_template_import_infers_schema(tmp_path, capsys):
+    root = make_dataset(tmp_path / "ds", concepts=False)
+    assert main(["annotate", str(root), "--template", "Pick up the {color} {shape}"]) == 0
+    ann = LeRobotDataset(root).concepts
+    assert ann.schema.names == ["color", "shape"] and ann.schema["color"].values == ("red", "green", "blue")
+    assert ann.get(2) == {"color": "blue", "shape": "rectangle"}
+
+
+def test_cli_template_with_explicit_schema_and_case(tmp_path):
+    root = make_dataset(tmp_path / "ds", concepts=False)
+    rc = main(
+        [
+            "annotate",
+            str(root),
+            "--template",
+            "Pick up the {color} {shape}",
+            "--class",
+            "shape=cube,cylinder,rectangle",
+            "--class",
+            "color=Red,Green,Blue,Yellow",
+        ]
+    )
+    assert rc == 0
+    assert LeRobotDataset(root).concepts.get(0) == {"shape": "cube", "color": "Red"}
+
+
+def test_cli_file_import_csv_and_json(fresh_root, tmp_path):
+    csv_path = tmp_path / "c.csv"
+    csv_path.write_text("episode_index,shape,color\n2,rectangle,\n")  # empty cell: unknown
+    assert main(["annotate", str(fresh_root), "--file", str(csv_path)]) == 0
+    assert LeRobotDataset(fresh_root).concepts.get(2) == {"shape": "rectangle"}
+    json_path = tmp_path / "c.json"
+    json_path.write_text(json.dumps({"2": {"color": "blue"}, "0": {"color": "green"}}))
+    assert main(["annotate", str(fresh_root), "--file", str(json_path)]) == 2  # 0 is red already
+    assert main(["annotate", str(fresh_root), "--file", str(json_path), "--replace"]) == 0
+    ann = LeRobotDataset(fresh_root).concepts
+    assert ann.get(2) == {"shape": "rectangle", "color": "blue"} and ann.get(0)["color"] == "green"
+
+
+def test_cli_interactive_prompt_from_stdin(fresh_root, monkeypatch, capsys):
+    # only episode 2 is unannotated: answer shape by number, a bad colour, then colour by name
+    monkeypatch.setattr("sys.stdin", io.StringIO("2\npurple\nblue\n"))
+    assert main(["annotate", str(fresh_root), "--interactive"]) == 0
+    out = capsys.readouterr().out
+    assert "task: 'Pick up the blue rectangle'" in out and "first frame: " in out
+    assert "unknown value 'purple'" in out
+    frame_path = out.split("first frame: ")[1].split()[0]
+    assert frame_path.endswith("episode_000002_scene.png")
+    assert LeRobotDataset(fresh_root).concepts.get(2) == {"shape": "rectangle", "color": "blue"}
+
+
+def test_cli_interactive_eof_keeps_partial_answers(fresh_root, monkeypatch, capsys):
+    monkeypatch.setattr("sys.stdin", io.StringIO("cube\n"))  # stdin ends before the colour
+    assert main(["annotate", str(fresh_root), "--interactive"]) == 0
+    assert LeRobotDataset(fresh_root).concepts.get(2) == {"shape": "cube"}
+
+
+def test_cli_dry_run_writes_nothing(fresh_root, capsys):
+    before = (fresh_root / "meta/concepts.json").read_bytes()
+    assert main(["annotate", str(fresh_root), "--template", "Pick up the {color} {shape}", "--dry-run"]) == 0
+    assert "would set concepts for 3 episode(s)" in capsys.readouterr().out
+    assert (fresh_root / "meta/concepts.json").read_bytes() == before
+
+
+def test_concepts_show_text_and_json(dataset_root, tmp_path, capsys):
+    assert main(["concepts", "show", str(dataset_root), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["coverage"]["complete"] == 2 and info["coverage"]["none"] == 1
+    assert info["counts"]["shape"] == {"cube": 1, "cylinder": 1, "rectangle": 0}
+    assert main(["concepts", "show", str(dataset_root)]) == 0
+    assert "shape  2/3 episodes  (cube 1, cylinder 1, rectangle 0)" in capsys.readouterr().out
+    bare = make_dataset(tmp_path / "bare", lengths=(2,), concepts=False)
+    assert main(["concepts", "show", str(bare)]) == 0
+    assert "no concept annotations" in capsys.readouterr().out
+
+
+def test_parse_schema_merges_class_flags(tmp_path):
+    path = tmp_path / "schema.json"
+    path.write_text(json.dumps({"color": ["red", "blue"], "zone": ["A", "B"]}))
+    schema = parse_schema(path, ["zone=A,B,C", "shape=cube,cylinder"])
+    assert schema.names == ["color", "zone", "shape"] and schema["zone"].values == ("A", "B", "C")
+    with pytest.raises(ValueError, match="expected NAME=VALUE1"):
+        parse_schema(None, ["oops"])
