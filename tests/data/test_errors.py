@@ -48,9 +48,10 @@ def test_missing_mp4(fresh_root):
         LeRobotDataset(fresh_root)
 
 
-def test_truncated_mp4(fresh_root):
-    truncate(fresh_root / SCENE)
-    with pytest.raises(ValueError, match=f"{fresh_root / SCENE}: cannot read video"):
+@pytest.mark.parametrize("keep", [0.5, 0.01])  # packets cut off / header cut off
+def test_truncated_mp4(fresh_root, keep):
+    truncate(fresh_root / SCENE, keep)
+    with pytest.raises(ValueError, match=f"{fresh_root / SCENE}: .*truncated"):
         LeRobotDataset(fresh_root)
 
 

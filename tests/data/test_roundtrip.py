@@ -193,3 +193,23 @@ def test_writer_validates_frames_and_concepts(tmp_path):
         w.save_episode(task="t", concepts={"color": "red"})
     w.abort()
     assert not (tmp_path / "v").exists()
+
+
+def test_reads_tasks_parquet_as_lerobot_0_4_writes_it(fresh_root):
+    """LeRobot 0.4.4 stores the tasks as an unnamed pandas index: ``__index_level_0__``, large_string."""
+    import pyarrow as pa
+
+    path = fresh_root / "meta/tasks.parquet"
+    table = pa.table(
+        {
+            "task_index": pa.array([0, 1, 2], pa.int64()),
+            "__index_level_0__": pa.array(TASKS, pa.large_string()),
+        }
+    )
+    pq.write_table(table, path)
+    assert LeRobotDataset(fresh_root).tasks == TASKS
+
+
+def test_video_index_is_at_the_front(dataset_root):
+    head = (dataset_root / f"videos/{CAMERAS[0]}/chunk-000/file-000.mp4").read_bytes()[:64]
+    assert b"moov" in head  # faststart, like LeRobot's files

@@ -110,7 +110,13 @@ def _load_v30(root: Path, info: dict) -> EpisodeIndex:
     if "task_index" not in tasks.column_names:
         raise ValueError(f"{tasks_path}: missing column 'task_index'")
     text_cols = [
-        c for c in tasks.column_names if c != "task_index" and pa.types.is_string(tasks.schema.field(c).type)
+        c
+        for c in tasks.column_names  # "task" (named index) or "__index_level_0__" (LeRobot 0.4.4)
+        if c != "task_index"
+        and (
+            pa.types.is_string(tasks.schema.field(c).type)
+            or pa.types.is_large_string(tasks.schema.field(c).type)
+        )
     ]
     if not text_cols:
         raise ValueError(f"{tasks_path}: no task string column (expected 'task')")
@@ -225,6 +231,14 @@ class LeRobotDataset:
                         f"{path}: has {have} frames but the parquet data needs {frames}; "
                         "frame counts disagree"
                     )
+                # The header (moov, at the front) survives truncation; decoding the last needed frame
+                # proves the packets behind it are there too. One seek, at most a GOP (2 frames).
+                try:
+                    decode_window(path, (frames - 1) / self.fps, 1, self.fps)
+                except VideoError:
+                    raise VideoError(
+                        f"{path}: truncated or corrupt: cannot decode its last needed frame ({frames - 1})"
+                    ) from None
 
     # --- access -----------------------------------------------------------------------------------
     def _check_episode(self, ep: int) -> int:

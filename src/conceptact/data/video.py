@@ -52,7 +52,8 @@ class VideoFileWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.fps = int(fps)
         self.height, self.width = int(height), int(width)
-        self._container = av.open(str(self.path), "w")
+        # faststart puts the index (moov) first, as LeRobot's files do, so streamed reads can start early
+        self._container = av.open(str(self.path), "w", options={"movflags": "faststart"})
         self._stream = self._container.add_stream(encoder, rate=self.fps, options=dict(options))
         self._stream.width, self._stream.height, self._stream.pix_fmt = self.width, self.height, PIX_FMT
         self.num_frames = 0
