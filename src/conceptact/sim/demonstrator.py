@@ -76,19 +76,21 @@ class ScriptedDemonstrator:
     """Drives ``env`` (a ``ConceptActEnv``) through the current configuration; call ``reset`` per episode."""
 
     def __init__(self, env, rng: np.random.Generator | None = None, speed: tuple[float, float] = (0.9, 1.2),
-                 place_override: tuple[float, float] | None = None):
+                 place_override: tuple[float, float] | None = None, order_override: str | None = None):
         self.env = env.unwrapped
         self.rng = rng if rng is not None else np.random.default_rng()
         self.speed = speed
-        self.place_override = place_override  # sorting only: put the object at this (x, y) instead
+        # Deliberate mistakes, for testing scores and for failure data: sorting puts the object at
+        # ``place_override`` (x, y); ordering stacks the zones in ``order_override`` (e.g. "213", or "12"
+        # to stop after two objects) instead of the configuration's order.
+        self.place_override = place_override
+        self.order_override = order_override
         self.ik = ArmIK(self.env.scene.model)
         self.done = True
 
     # --- public API ---------------------------------------------------------------------------------
-    def reset(self, place_override: tuple[float, float] | None = None) -> None:
+    def reset(self) -> None:
         """Start a new plan for the env's current configuration (call after ``env.reset``)."""
-        if place_override is not None:
-            self.place_override = place_override
         scene = self.env.scene
         self.q = scene.data.qpos[scene.qadr[:5]].copy()
         pos, rot = self.ik.forward(self.q)
@@ -128,7 +130,7 @@ class ScriptedDemonstrator:
             zones = [o["zone"] for o in config.objects]
             area = self.env.task.layout.areas[0]
             support = None
-            for zone in config.target:
+            for zone in self.order_override or config.target:
                 index = zones.index(zone)
                 yield from self._pick(index)
                 if support is None:
@@ -179,7 +181,14 @@ class ScriptedDemonstrator:
             rho = self._aligned_rho(index, support, theta)
         carry = self._carry_z(index, site_above_bottom)
         yield self._move(r=r, theta=theta, z=carry, rho=rho)
-        yield self._move(z=support_top + site_above_bottom + self.rng.uniform(0.003, 0.006))
+        yield replace(self.current, steps=int(self.rng.integers(2, 5)))
+        # Close the loop once above the target: the object sits a few mm off the grasp site (grasp offsets,
+        # tracking lag), which on a 3 cm support is the difference between a stack and a heap.
+        held = scene.object_states()[index]
+        site = scene.data.site_xpos[scene.grasp_site]
+        fixed = self.current.xyz[:2] + (xy - np.array(held.pos[:2]))
+        yield self._move(r=float(np.hypot(*fixed)), theta=math.atan2(fixed[1], fixed[0]),
+                         z=support_top + float(site[2] - held.bottom_z) + self.rng.uniform(0.003, 0.006))
         yield replace(self.current, gripper=OPEN, steps=int(self.rng.integers(6, 9)))
         yield replace(self.current, steps=int(self.rng.integers(2, 5)))
         yield self._move(z=self.current.z + self.rng.uniform(0.05, 0.07))

@@ -69,7 +69,7 @@ class ConceptActEnv(gym.Env):
 
     def _home_pose(self) -> np.ndarray:
         ik = ArmIK(self.scene.model)
-        q, _ = ik.solve(np.zeros(5), np.array(HOME_SITE), down_pose(math.pi / 2), iters=200)
+        q, _ = ik.solve(None, np.array(HOME_SITE), down_pose(math.pi / 2), iters=200)
         return np.concatenate([np.degrees(q), [HOME_GRIPPER]]).astype(np.float32)
 
     # --- gymnasium API ------------------------------------------------------------------------------

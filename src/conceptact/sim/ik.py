@@ -46,12 +46,16 @@ class ArmIK:
         mujoco.mj_kinematics(self.model, self.data)
         return self.data.site_xpos[self.site].copy(), self.data.site_xmat[self.site].reshape(3, 3).copy()
 
-    def solve(self, q0: np.ndarray, pos: np.ndarray, rot: np.ndarray, iters: int = 50,
+    def solve(self, q0: np.ndarray | None, pos: np.ndarray, rot: np.ndarray, iters: int = 50,
               tol: float = 2e-4) -> tuple[np.ndarray, float]:
         """Joints (rad, (5,)) reaching ``pos``/``rot`` from ``q0``, and the final position error (m).
 
         Each iteration: e = [Δp; w·Δθ] (6,), J = [Jp; w·Jr] (6, 5), Δq = Jᵀ(JJᵀ + λ²I)⁻¹e, clipped to limits.
+        Without ``q0`` it starts from a gripper-down pose facing the target: far from the answer (e.g. the
+        zero pose for a target 80° to the side) plain DLS can stall against a joint limit.
         """
+        if q0 is None:
+            q0 = np.array([math.atan2(pos[1], pos[0]), 0.5, 0.3, 0.8, 0.0])
         q = np.array(q0, dtype=np.float64)
         err = math.inf
         for _ in range(iters):

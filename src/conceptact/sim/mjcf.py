@@ -164,7 +164,8 @@ def scene_xml(layout: Layout) -> str:
     <headlight ambient="0.35 0.35 0.35" diffuse="0.35 0.35 0.35" specular="0 0 0"/>
   </visual>
   <worldbody>
-    <light name="sun" pos="0.3 0.2 1.2" dir="-0.2 -0.15 -1" directional="true" diffuse="0.45 0.45 0.45" castshadow="true"/>
+    <light name="sun" pos="0.3 0.2 1.2" dir="-0.2 -0.15 -1" directional="true" diffuse="0.45 0.45 0.45"
+           castshadow="true"/>
     <geom name="table" type="box" size="0.36 0.40 0.01" pos="0.1 0 -0.01" rgba="0.78 0.70 0.58 1"/>
     {_markers(layout)}
     <camera name="scene" pos="0.105 0 0.52" xyaxes="0 -1 0 1 0 0" fovy="50"/>

@@ -1,0 +1,59 @@
+"""CLI smoke runs with tiny budgets: tasks show, collect (read back by the data layer), render."""
+
+import json
+
+import numpy as np
+import pytest
+
+from conceptact.cli.main import main
+from conceptact.constants import ACTION, OBS_STATE
+
+
+def test_tasks_show_json(capsys):
+    assert main(["tasks", "show", "sorting", "--rule", "prose", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["task"] == "sorting" and len(out["configurations"]) == 50
+    first = out["configurations"][0]
+    assert set(first) >= {"id", "split", "objects", "target", "concepts"}
+    assert set(first["objects"][0]) == {"shape", "color", "location"}
+    assert main(["tasks", "show", "ordering", "--split", "eval"]) == 0
+    text = capsys.readouterr().out
+    assert "18 configurations" in text and "s00-123" in text
+
+
+def test_collect_writes_a_dataset_with_concepts(tmp_path, capsys):
+    from conceptact.data import LeRobotDataset
+
+    out = tmp_path / "sorting_eval"
+    args = ["collect", "--task", "sorting", "--split", "eval", "--configs", "cube-red-2",
+            "rectangle-yellow-5", "--episodes-per-config", "1", "--out", str(out), "--image-size", "48", "64",
+            "--video-codec", "h264", "--no-progress"]
+    assert main(args) == 0
+    ds = LeRobotDataset(out)
+    assert ds.num_episodes == 2
+    assert ds.concepts.schema.names == ["shape", "color", "location", "target"]
+    assert ds.concepts.get(0) == {"shape": "cube", "color": "red", "location": "2", "target": "A"}
+    assert ds.concepts.get(1) == {"shape": "rectangle", "color": "yellow", "location": "5", "target": "B"}
+    assert ds.episode_tasks[0] == "Pick up the red cube and place it in area A"
+    ep = ds.episode(0)
+    assert ep[OBS_STATE].shape[1] == 6 and ep[ACTION].shape == ep[OBS_STATE].shape
+    assert 100 < len(ep[ACTION]) <= 200
+    # the recorded action at t is the target the state then moves towards
+    assert np.abs(ep[ACTION][1:-1, 0] - ep[OBS_STATE][2:, 0]).mean() < np.abs(ep[ACTION][1:-1, 0]).mean()
+    assert ds.frames(0, "observation.images.wrist").shape[1:] == (48, 64, 3)
+    capsys.readouterr()
+    assert main(args) == 2  # refuses to overwrite
+    assert "--overwrite" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("suffix", [".png", ".mp4"])
+def test_render(tmp_path, suffix):
+    out = tmp_path / f"pic{suffix}"
+    args = ["render", "--task", "sorting", "--config", "cube-green-1", "--out", str(out),
+            "--size", "96", "128"]
+    assert main(args + (["--step", "40"] if suffix == ".png" else [])) == 0
+    assert out.stat().st_size > 1000
+    if suffix == ".png":
+        from PIL import Image
+
+        assert Image.open(out).size == (128, 96 + 48)  # front view above scene | wrist
