@@ -47,7 +47,7 @@ def _render(env, camera: str, size: tuple[int, int]) -> np.ndarray:
 
     cache = env.__dict__.setdefault("_picture_cameras", {})
     if size not in cache:
-        cache[size] = Cameras(env.scene.model, *size, shadows=True)
+        cache[size] = Cameras(env.scene.model, *size, shadows=True, skybox=True)
     return cache[size].render(env.scene.data, camera)
 
 

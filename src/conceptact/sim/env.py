@@ -102,7 +102,7 @@ class ConceptActEnv(gym.Env):
     def render(self) -> np.ndarray:
         """The ``front`` showcase view at ``render_size`` (for videos and pictures; policies never see it)."""
         if self._showcase is None:
-            self._showcase = Cameras(self.scene.model, *self.render_size, shadows=True)
+            self._showcase = Cameras(self.scene.model, *self.render_size, shadows=True, skybox=True)
         return self._showcase.render(self.scene.data, "front")
 
     def close(self) -> None:
@@ -112,16 +112,6 @@ class ConceptActEnv(gym.Env):
         self._cams = self._showcase = None
 
     # --- helpers ------------------------------------------------------------------------------------
-    def render_camera(self, camera: str, size: tuple[int, int] | None = None) -> np.ndarray:
-        """One camera's image; at the observation size unless ``size`` is given (a new renderer then)."""
-        if size is None and self._cams is not None:
-            return self._cams.render(self.scene.data, camera)
-        cams = Cameras(self.scene.model, *(size or self.image_size), shadows=self.shadows)
-        try:
-            return cams.render(self.scene.data, camera)
-        finally:
-            cams.close()
-
     def score(self) -> int:
         assert self.config is not None
         return self.task.score(self.config, self.scene.object_states())

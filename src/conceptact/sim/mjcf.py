@@ -150,6 +150,21 @@ def _markers(layout: Layout) -> str:
     return "\n    ".join(parts)
 
 
+FRONT_CAMERA = ((0.46, -0.16, 0.30), (0.08, 0.0, 0.02))  # (position, point looked at)
+
+
+def _look_at(pos: tuple[float, float, float], target: tuple[float, float, float]) -> str:
+    """MJCF ``xyaxes`` for a camera at ``pos`` looking at ``target`` with world z up in the image."""
+    forward = [t - p for p, t in zip(pos, target, strict=True)]
+    norm = math.sqrt(sum(v * v for v in forward))
+    fx, fy, fz = (v / norm for v in forward)
+    right = (fy, -fx, 0.0)  # forward × z
+    rn = math.hypot(right[0], right[1])
+    rx, ry = right[0] / rn, right[1] / rn
+    up = (ry * fz, -rx * fz, rx * fy - ry * fx)  # right × forward
+    return _f(rx, ry, 0.0, *up)
+
+
 def scene_xml(layout: Layout) -> str:
     """The full scene: table, spot markers, the arm, ten parked objects, and the ``scene``/``wrist``/``front``
     cameras (``front`` is a showcase view for pictures; policies see ``scene`` and ``wrist``).
@@ -160,16 +175,20 @@ def scene_xml(layout: Layout) -> str:
   <option timestep="{TIMESTEP:.8f}" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <visual>
     <global offwidth="1280" offheight="960"/>
-    <quality shadowsize="2048"/>
+    <quality shadowsize="1024"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.35 0.35 0.35" specular="0 0 0"/>
   </visual>
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.88 0.9 0.93" rgb2="0.62 0.66 0.72" width="32"
+             height="32"/>
+  </asset>
   <worldbody>
     <light name="sun" pos="0.3 0.2 1.2" dir="-0.2 -0.15 -1" directional="true" diffuse="0.45 0.45 0.45"
            castshadow="true"/>
     <geom name="table" type="box" size="0.36 0.40 0.01" pos="0.1 0 -0.01" rgba="0.78 0.70 0.58 1"/>
     {_markers(layout)}
     <camera name="scene" pos="0.105 0 0.52" xyaxes="0 -1 0 1 0 0" fovy="50"/>
-    <camera name="front" pos="0.58 0 0.36" xyaxes="0 1 0 -0.614 0 0.789" fovy="45"/>
+    <camera name="front" pos="{_f(*FRONT_CAMERA[0])}" xyaxes="{_look_at(*FRONT_CAMERA)}" fovy="45"/>
     {_arm()}
     {objects}
   </worldbody>

@@ -159,15 +159,21 @@ class Scene:
 
 
 class Cameras:
-    """Offscreen renders of named cameras at one size (one MuJoCo renderer shared by all cameras)."""
+    """Offscreen renders of named cameras at one size (one MuJoCo renderer shared by all cameras).
 
-    def __init__(self, model: mujoco.MjModel, height: int, width: int, shadows: bool = False):
+    Shadows and the skybox cost about 2× and 1.3× per frame on CPU renderers, so policy cameras go without;
+    pictures for people turn them on.
+    """
+
+    def __init__(self, model: mujoco.MjModel, height: int, width: int, shadows: bool = False,
+                 skybox: bool = False):
         self.renderer = mujoco.Renderer(model, height, width)
-        self.shadows = shadows
+        self.shadows, self.skybox = shadows, skybox
 
     def render(self, data: mujoco.MjData, camera: str) -> np.ndarray:
         self.renderer.update_scene(data, camera=camera)
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.shadows
+        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = self.skybox
         return self.renderer.render()
 
     def close(self) -> None:
