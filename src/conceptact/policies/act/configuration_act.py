@@ -1,0 +1,122 @@
+"""ACT configuration. Defaults are the paper's appendix table (the ``paper`` preset); see ``PRESETS``."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+
+@dataclass
+class ACTConfig:
+    """Action Chunking with Transformers (Zhao et al. 2023) as configured in the paper's Table "ACT"."""
+
+    type: ClassVar[str] = "act"
+
+    # --- input / output features (SO-100: 6 joints in degrees, gripper 0–100) ----------------------------
+    state_dim: int = 6
+    action_dim: int = 6
+    cameras: tuple[str, ...] = ("scene", "wrist")  # keys observation.images.<camera>, in this order
+    image_size: tuple[int, int] = (96, 128)  # (H, W) the model sees; other sizes are resized by the processor
+
+    # --- action chunking ---------------------------------------------------------------------------------
+    chunk_size: int = 100  # k, actions predicted per query
+    n_action_steps: int = 100  # actions executed per query (paper table: 100)
+    temporal_ensemble_coeff: float | None = None  # m in exp(−m·i); needs n_action_steps = 1 (ACT: 0.01)
+
+    # --- vision --------------------------------------------------------------------------------------------
+    vision_backbone: str = "resnet18"
+    pretrained_backbone: bool = True  # ImageNet-1K V1; fails loudly offline (set False to train from scratch)
+
+    # --- transformer (paper: dim 512, 16 heads, ff 3200, 4 encoder / 1 decoder layers) ------------------
+    dim_model: int = 512
+    n_heads: int = 16
+    dim_feedforward: int = 3200
+    feedforward_activation: str = "relu"
+    n_encoder_layers: int = 4
+    # One decoder layer: the original ACT code built 7 but, through a bug, only ever used the first one
+    # (LeRobot made the same call); the paper's table says 1.
+    n_decoder_layers: int = 1
+    pre_norm: bool = False
+    dropout: float = 0.1
+
+    # --- CVAE ----------------------------------------------------------------------------------------------
+    use_vae: bool = True
+    latent_dim: int = 32
+    n_vae_encoder_layers: int = 4
+    kl_weight: float = 10.0  # β in L_ACT
+
+    # --- optimisation (read by the trainer; stored here so a checkpoint records how it was trained) ---------
+    lr: float = 3e-5
+    lr_backbone: float = 1e-5
+    weight_decay: float = 1e-4
+
+    def __post_init__(self) -> None:
+        self.cameras = tuple(self.cameras)
+        self.image_size = tuple(int(v) for v in self.image_size)
+        positive = ("state_dim", "action_dim", "chunk_size", "n_action_steps", "dim_model", "n_heads",
+                    "dim_feedforward", "n_encoder_layers", "n_decoder_layers", "latent_dim")
+        for name in positive:
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{type(self).__name__}.{name}={getattr(self, name)!r}: must be ≥ 1")
+        if not self.cameras:
+            raise ValueError(f"{type(self).__name__}.cameras: at least one camera is required (ACT is vision-based)")
+        if len(self.image_size) != 2 or min(self.image_size) < 32:
+            raise ValueError(f"{type(self).__name__}.image_size={self.image_size!r}: expected (H, W), each ≥ 32")
+        if self.dim_model % self.n_heads:
+            raise ValueError(f"{type(self).__name__}.dim_model={self.dim_model} must be divisible by "
+                             f"n_heads={self.n_heads}")
+        if self.n_action_steps > self.chunk_size:
+            raise ValueError(f"{type(self).__name__}.n_action_steps={self.n_action_steps} exceeds "
+                             f"chunk_size={self.chunk_size}")
+        if self.temporal_ensemble_coeff is not None and self.n_action_steps != 1:
+            raise ValueError(f"{type(self).__name__}.temporal_ensemble_coeff={self.temporal_ensemble_coeff} "
+                             f"needs n_action_steps=1 (the policy is queried every step), got {self.n_action_steps}")
+        if self.use_vae and self.n_vae_encoder_layers < 1:
+            raise ValueError(f"{type(self).__name__}.n_vae_encoder_layers must be ≥ 1 when use_vae is set")
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"{type(self).__name__}.dropout={self.dropout}: expected 0 ≤ dropout < 1")
+
+    # --- serialisation -------------------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        out = {"type": self.type}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = list(value) if isinstance(value, tuple) else value
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ACTConfig:
+        data = dict(data)
+        kind = data.pop("type", cls.type)
+        if kind != cls.type:
+            raise ValueError(f"config is for policy type {kind!r}, not {cls.type!r}")
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown {cls.__name__} field(s) {unknown}")
+        return cls(**data)
+
+    def replace(self, **changes: Any) -> ACTConfig:
+        return dataclasses.replace(self, **changes)
+
+
+# Presets are overrides on top of the dataclass defaults (which are the `paper` preset).
+# `cpu`: sized so the simulated tasks train on 2 CPU cores in tens of minutes. ImageNet weights can't be
+# downloaded offline, so the backbone trains from scratch at the main learning rate; d=256 / ff 1024 cut a
+# step to ≈ 40 % of the paper model (the random-init ResNet-18 dominates at 96×128); chunk 20 (0.67 s at 30 Hz)
+# matches the short simulated episodes and keeps the decoder cheap; 2 VAE layers suffice for a 6-D action.
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "cpu": {
+        "pretrained_backbone": False,
+        "dim_model": 256,
+        "n_heads": 8,
+        "dim_feedforward": 1024,
+        "n_vae_encoder_layers": 2,
+        "chunk_size": 20,
+        "n_action_steps": 20,
+        "lr": 1e-4,
+        "lr_backbone": 1e-4,
+    },
+}

@@ -1,0 +1,299 @@
+"""ACT: Action Chunking with Transformers (Zhao et al. 2023), as described in the paper §2.2 and SPEC §2.
+
+Read top-down: ``ACTPolicy`` (the interface: forward → (loss, metrics), select_action, predict_chunk,
+save/load), then ``ACT`` (the network), then its helpers.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+from torch import Tensor, nn
+
+from conceptact.constants import OBS_STATE
+from conceptact.policies.act.configuration_act import ACTConfig
+from conceptact.policies.common.backbone import ResNetBackbone
+from conceptact.policies.common.ensembler import TemporalEnsembler
+from conceptact.policies.common.position import sinusoidal_1d, sinusoidal_2d
+from conceptact.policies.common.pretrained import (
+    CONFIG_FILE,
+    STATS_FILE,
+    WEIGHTS_FILE,
+    CheckpointError,
+    atomic_save_tensors,
+    atomic_write_bytes,
+    load_tensors,
+    read_config,
+)
+from conceptact.policies.common.processor import ACTProcessor
+from conceptact.policies.common.transformer import Decoder, DecoderLayer, Encoder, EncoderLayer
+
+
+class ACTPolicy(nn.Module):
+    """ACT behind the policy interface shared by every method in this project.
+
+    ``forward(batch)`` trains; ``select_action(obs)`` runs one control step (chunk execution or temporal
+    ensembling); ``reset()`` goes between episodes. No concept input is ever needed at inference.
+    """
+
+    config_class = ACTConfig
+    name = "act"
+
+    def __init__(self, config: ACTConfig, stats: Mapping[str, Mapping] | None = None):
+        super().__init__()
+        if not isinstance(config, self.config_class):
+            raise TypeError(f"{type(self).__name__} needs a {self.config_class.__name__}, got {type(config).__name__}")
+        self.config = config
+        self.processor = ACTProcessor(config, stats)
+        self.model = self._build_model()
+        self.reset()
+
+    def _build_model(self) -> ACT:
+        return ACT(self.config)
+
+    @property
+    def device(self) -> torch.device:
+        return next(self.parameters()).device
+
+    # --- training ----------------------------------------------------------------------------------------
+    def forward(self, batch: Mapping[str, object]) -> tuple[Tensor, dict[str, float]]:
+        """Batch from the training dataset → (scalar loss, metrics). L1 is averaged over valid steps only."""
+        device = self.device
+        state, images = self.processor.observation(batch, device)
+        actions, is_pad = self.processor.targets(batch, device)
+        out = self.model(state, images, actions, is_pad, want_concepts=True)
+        valid = (~is_pad).unsqueeze(-1).float()  # (B, T, 1)
+        n_valid = valid.sum() * actions.shape[-1]
+        l1 = ((out.actions - actions).abs() * valid).sum() / n_valid.clamp_min(1.0)
+        loss = l1
+        metrics = {"l1_loss": float(l1.detach())}
+        if out.mu is not None:
+            kl = (-0.5 * (1 + out.log_var - out.mu.pow(2) - out.log_var.exp())).sum(-1).mean()
+            loss = loss + self.config.kl_weight * kl
+            metrics["kl_loss"] = float(kl.detach())
+        loss = loss + self._auxiliary_loss(out, batch, metrics)
+        metrics["loss"] = float(loss.detach())
+        return loss, metrics
+
+    def _auxiliary_loss(self, out: ACTOutput, batch: Mapping[str, object], metrics: dict[str, float]) -> Tensor:
+        """Extra loss terms of subclasses (the concept losses); plain ACT has none."""
+        return out.actions.new_zeros(())
+
+    def get_optim_params(self) -> list[dict]:
+        """Two AdamW groups: the backbone at ``lr_backbone``, everything else at ``lr``."""
+        backbone, rest = [], []
+        for name, p in self.named_parameters():
+            if p.requires_grad:
+                (backbone if name.startswith("model.backbone.") else rest).append(p)
+        return [{"params": rest, "lr": self.config.lr, "name": "main"},
+                {"params": backbone, "lr": self.config.lr_backbone, "name": "backbone"}]
+
+    # --- inference ---------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget queued actions, ensembling history and the last concept prediction (call per episode)."""
+        self._action_queue: deque[Tensor] = deque()
+        self._ensembler = (TemporalEnsembler(self.config.temporal_ensemble_coeff, self.config.chunk_size)
+                           if self.config.temporal_ensemble_coeff is not None else None)
+        self.last_concepts: dict[str, Tensor] | None = None
+
+    @torch.no_grad()
+    def predict_chunk(self, observation: Mapping[str, object], return_concepts: bool = False):
+        """Observation → un-normalised action chunk (B, T, A) [, concept probabilities {class: (B, C)}]."""
+        state, images = self.processor.observation(observation, self.device)
+        out = self.model(state, images, want_concepts=return_concepts)
+        chunk = self.processor.unnormalize_action(out.actions)
+        if not return_concepts:
+            return chunk
+        return chunk, self._concept_probabilities(out)
+
+    @torch.no_grad()
+    def predict_concepts(self, observation: Mapping[str, object]) -> dict[str, Tensor]:
+        """What the policy believes about the episode: {class: (B, C) probabilities}; empty for plain ACT."""
+        return self.predict_chunk(observation, return_concepts=True)[1]
+
+    def _concept_probabilities(self, out: ACTOutput) -> dict[str, Tensor]:
+        return {}
+
+    @torch.no_grad()
+    def select_action(self, observation: Mapping[str, object]) -> Tensor:
+        """One control step → action (A,) for an unbatched observation, (B, A) for a batched one.
+
+        Concept predictions of the latest policy query are kept in ``last_concepts`` (diagnostics only).
+        """
+        self.eval()
+        unbatched = _is_unbatched(observation)
+        if self._ensembler is not None:
+            action = self._ensembler.update(self._query(observation))
+        else:
+            if not self._action_queue:
+                chunk = self._query(observation)[:, : self.config.n_action_steps]  # (B, n, A)
+                self._action_queue.extend(chunk.transpose(0, 1))  # n × (B, A)
+            action = self._action_queue.popleft()
+        return action[0] if unbatched else action
+
+    def _query(self, observation: Mapping[str, object]) -> Tensor:
+        has_concepts = bool(self._concept_names())
+        result = self.predict_chunk(observation, return_concepts=has_concepts)
+        if has_concepts:
+            result, self.last_concepts = result
+        return result
+
+    def _concept_names(self) -> list[str]:
+        return []
+
+    # --- checkpoints -------------------------------------------------------------------------------------
+    def save_pretrained(self, directory: str | Path) -> Path:
+        """Write config.json, model.safetensors and stats.safetensors (each atomically) into ``directory``."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        atomic_save_tensors(self.model.state_dict(), directory / WEIGHTS_FILE, metadata={"type": self.name})
+        atomic_save_tensors(self.processor.state_dict(), directory / STATS_FILE)
+        atomic_write_bytes(directory / CONFIG_FILE, json.dumps(self.config.to_dict(), indent=2).encode())
+        return directory
+
+    @classmethod
+    def from_pretrained(cls, directory: str | Path, map_location: str | torch.device = "cpu") -> ACTPolicy:
+        directory = Path(directory)
+        data = read_config(directory)
+        if data["type"] != cls.name:
+            raise CheckpointError(f"{directory / CONFIG_FILE}: checkpoint is a {data['type']!r} policy, "
+                                  f"cannot load it as {cls.name!r}")
+        try:
+            config = cls.config_class.from_dict(data)
+        except (TypeError, ValueError) as err:
+            raise CheckpointError(f"{directory / CONFIG_FILE}: invalid config ({err})") from err
+        # The weights come from the checkpoint: never try to download ImageNet weights here.
+        build = config.replace(pretrained_backbone=False)
+        policy = cls(build, stats=None)
+        policy.config = config
+        weights = load_tensors(directory / WEIGHTS_FILE)
+        try:
+            policy.model.load_state_dict(weights, strict=True)
+        except RuntimeError as err:  # missing/unexpected keys or shape mismatches
+            first = str(err).strip().splitlines()[:3]
+            raise CheckpointError(f"{directory / WEIGHTS_FILE}: weights do not match the config in "
+                                  f"{directory / CONFIG_FILE} ({' '.join(first)[:300]})") from err
+        policy.processor = ACTProcessor.from_state_dict(config, load_tensors(directory / STATS_FILE))
+        return policy.to(map_location)
+
+
+def _is_unbatched(observation: Mapping[str, object]) -> bool:
+    state = observation.get(OBS_STATE)
+    return getattr(state, "ndim", 2) == 1
+
+
+# ==========================================================================================================
+# The network
+# ==========================================================================================================
+@dataclass
+class ACTOutput:
+    actions: Tensor  # (B, T, A) normalised
+    mu: Tensor | None = None  # (B, L) posterior mean, training with the VAE only
+    log_var: Tensor | None = None  # (B, L)
+    concepts: dict[str, list[Tensor]] = field(default_factory=dict)  # method-specific concept outputs
+
+
+class ACT(nn.Module):
+    """The ACT network (CVAE): a VAE encoder for the style latent z and a transformer "VAE decoder".
+
+    ::
+
+        training only:  [cls, state, a_1..a_T] ─▶ VAE encoder ─▶ cls ─▶ (μ, log σ²) ─▶ z
+        inference:      z = 0
+
+        images ─▶ ResNet ─▶ 1×1 conv ─▶ h'w' tokens per camera ┐
+        z ─▶ Linear ─▶ latent token                           ├▶ X (B, S, D) ─▶ encoder ─▶ memory
+        state ─▶ Linear ─▶ state token                        ┘
+        T learned queries ─▶ decoder (cross-attends memory) ─▶ Linear ─▶ actions (B, T, A)
+
+    Glossary: B batch, S = 2 + Σ_cams h'w' encoder tokens, T chunk size, D model width, L latent size,
+    A action size, N cameras. Position embeddings: learned 1-D for the latent and state tokens, 2-D
+    sinusoidal for image tokens, fixed 1-D sinusoidal in the VAE encoder.
+    """
+
+    def __init__(self, config: ACTConfig):
+        super().__init__()
+        self.config = config
+        c, D = config, config.dim_model
+        if c.use_vae:
+            self.vae_cls = nn.Embedding(1, D)
+            self.vae_state_proj = nn.Linear(c.state_dim, D)
+            self.vae_action_proj = nn.Linear(c.action_dim, D)
+            self.vae_encoder = Encoder([self._layer() for _ in range(c.n_vae_encoder_layers)], D, c.pre_norm)
+            self.vae_latent_proj = nn.Linear(D, 2 * c.latent_dim)
+            self.register_buffer("vae_pos", sinusoidal_1d(2 + c.chunk_size, D)[None], persistent=False)
+        self.backbone = ResNetBackbone(c.vision_backbone, c.pretrained_backbone)
+        self.image_proj = nn.Conv2d(self.backbone.out_channels, D, kernel_size=1)
+        self.latent_proj = nn.Linear(c.latent_dim, D)
+        self.state_proj = nn.Linear(c.state_dim, D)
+        self.token_pos = nn.Embedding(2, D)  # latent, state
+        self.encoder = self._build_encoder()
+        self.decoder = Decoder([DecoderLayer(D, c.n_heads, c.dim_feedforward, c.dropout, c.feedforward_activation,
+                                             c.pre_norm) for _ in range(c.n_decoder_layers)], D)
+        self.query_pos = nn.Embedding(c.chunk_size, D)
+        self.action_head = nn.Linear(D, c.action_dim)
+        self._reset_transformer_parameters()
+
+    def _layer(self) -> EncoderLayer:
+        c = self.config
+        return EncoderLayer(c.dim_model, c.n_heads, c.dim_feedforward, c.dropout, c.feedforward_activation, c.pre_norm)
+
+    def _build_encoder(self) -> nn.Module:
+        return Encoder([self._layer() for _ in range(self.config.n_encoder_layers)], self.config.dim_model,
+                       self.config.pre_norm)
+
+    def _reset_transformer_parameters(self) -> None:
+        # Xavier-uniform for every matrix outside the (possibly pretrained) backbone, as DETR / ACT do.
+        for name, p in self.named_parameters():
+            if not name.startswith("backbone.") and p.dim() > 1:
+                nn.init.xavier_uniform_(p)
+
+    def forward(self, state: Tensor, images: list[Tensor], actions: Tensor | None = None,
+                action_is_pad: Tensor | None = None, want_concepts: bool = False) -> ACTOutput:
+        # state (B, S_dim); images N × (B, 3, H, W); actions (B, T, A) and action_is_pad (B, T) when training.
+        B = state.shape[0]
+        mu = log_var = None
+        if self.config.use_vae and self.training and actions is not None:
+            mu, log_var = self._encode_style(state, actions, action_is_pad)
+            z = mu + (0.5 * log_var).exp() * torch.randn_like(mu)  # (B, L) reparameterised
+        else:
+            z = state.new_zeros(B, self.config.latent_dim)  # inference: the mean style
+        tokens, pos = self._encoder_inputs(z, state, images)  # (B, S, D) each
+        memory, concepts = self.encode(tokens, pos, want_concepts)
+        queries = memory.new_zeros(B, self.config.chunk_size, self.config.dim_model)  # (B, T, D)
+        query_pos = self.query_pos.weight[None].expand(B, -1, -1)  # (B, T, D)
+        decoded = self.decoder(queries, memory, query_pos, pos)  # (B, T, D)
+        return ACTOutput(self.action_head(decoded), mu, log_var, concepts)
+
+    def encode(self, tokens: Tensor, pos: Tensor, want_concepts: bool) -> tuple[Tensor, dict[str, list[Tensor]]]:
+        """Transformer encoder; concept variants override this (and only this) to add their outputs."""
+        return self.encoder(tokens, pos=pos), {}
+
+    def _encode_style(self, state: Tensor, actions: Tensor, is_pad: Tensor | None) -> tuple[Tensor, Tensor]:
+        B = state.shape[0]
+        cls = self.vae_cls.weight[None].expand(B, -1, -1)  # (B, 1, D)
+        x = torch.cat([cls, self.vae_state_proj(state)[:, None], self.vae_action_proj(actions)], dim=1)  # (B, 2+T, D)
+        mask = None
+        if is_pad is not None:  # cls and state are never padding
+            mask = torch.cat([is_pad.new_zeros(B, 2), is_pad], dim=1)  # (B, 2+T)
+        h = self.vae_encoder(x, pos=self.vae_pos.expand(B, -1, -1), key_padding_mask=mask)[:, 0]  # (B, D)
+        params = self.vae_latent_proj(h)  # (B, 2L)
+        L = self.config.latent_dim
+        return params[:, :L], params[:, L:]
+
+    def _encoder_inputs(self, z: Tensor, state: Tensor, images: list[Tensor]) -> tuple[Tensor, Tensor]:
+        B, D = state.shape[0], self.config.dim_model
+        n_cams = len(images)
+        feats = self.image_proj(self.backbone(torch.cat(images, dim=0)))  # (N·B, D, h, w), cameras share weights
+        h, w = feats.shape[-2:]
+        img_tokens = feats.view(n_cams, B, D, h * w).permute(1, 0, 3, 2).reshape(B, n_cams * h * w, D)  # (B, N·hw, D)
+        img_pos = sinusoidal_2d(h, w, D).to(feats).flatten(1).T  # (hw, D)
+        img_pos = img_pos.repeat(n_cams, 1)[None].expand(B, -1, -1)  # (B, N·hw, D)
+        tokens_1d = torch.stack([self.latent_proj(z), self.state_proj(state)], dim=1)  # (B, 2, D)
+        pos_1d = self.token_pos.weight[None].expand(B, -1, -1)  # (B, 2, D)
+        return torch.cat([tokens_1d, img_tokens], dim=1), torch.cat([pos_1d, img_pos], dim=1)

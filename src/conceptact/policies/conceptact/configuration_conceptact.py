@@ -1,0 +1,47 @@
+"""ConceptACT (class-aware Concept Transformer as the final encoder layer): ACT's config plus the concepts."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar, Literal
+
+from conceptact.concepts import ConceptSchema
+from conceptact.policies.act.configuration_act import ACTConfig
+from conceptact.policies.common.concept_config import coerce_schema
+
+ConceptLossKind = Literal["paper", "nll"]
+
+
+@dataclass
+class ConceptACTConfig(ACTConfig):
+    """Paper §3.2 and its Table "ConceptACT"; other fields as ACT."""
+
+    type: ClassVar[str] = "conceptact"
+
+    # Ordered concept classes with named values (e.g. shape/color/target for Task 1). Fixes layer shapes.
+    concept_schema: Any = None
+    concept_weight: float = 0.2  # λ_concept
+    # `paper`: cross-entropy of softmax(ĉ), ĉ the mean-pooled attention, as the paper's formula writes it.
+    # `nll`: −Σ q log ĉ, since the pooled attention already is a distribution (softmax of it is very flat:
+    # its entries lie in [0, 1], so the `paper` loss can never approach 0).
+    concept_loss: ConceptLossKind = "paper"
+    label_smoothing: float = 0.1  # ε
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.concept_schema = coerce_schema(self.concept_schema, type(self).__name__)
+        if self.concept_loss not in ("paper", "nll"):
+            raise ValueError(f"{type(self).__name__}.concept_loss={self.concept_loss!r}: expected 'paper' or 'nll'")
+        if not 0.0 <= self.label_smoothing < 1.0:
+            raise ValueError(f"{type(self).__name__}.label_smoothing={self.label_smoothing}: expected 0 ≤ ε < 1")
+        if self.concept_weight < 0:
+            raise ValueError(f"{type(self).__name__}.concept_weight={self.concept_weight}: must be ≥ 0")
+
+    @property
+    def schema(self) -> ConceptSchema:
+        return self.concept_schema
+
+    def to_dict(self) -> dict[str, Any]:
+        out = super().to_dict()
+        out["concept_schema"] = self.concept_schema.to_list()
+        return out

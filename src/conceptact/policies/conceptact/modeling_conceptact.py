@@ -1,0 +1,112 @@
+"""ConceptACT-Transformer: ACT whose final encoder layer is a class-aware concept transformer (paper §3.2).
+
+Everything else is ACT; diff this file against ``act/modeling_act.py`` to see the method.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import torch
+from torch import Tensor, nn
+
+from conceptact.policies.act.modeling_act import ACT, ACTOutput, ACTPolicy
+from conceptact.policies.common.concept_loss import concept_accuracy, concept_loss
+from conceptact.policies.common.transformer import Encoder, EncoderLayer
+from conceptact.policies.conceptact.configuration_conceptact import ConceptACTConfig
+
+
+class ConceptACTPolicy(ACTPolicy):
+    """ACT + λ·concept loss on the concept layer's mean-pooled attention. Concepts are used in training only."""
+
+    config_class = ConceptACTConfig
+    name = "conceptact"
+
+    def _build_model(self) -> ConceptACT:
+        return ConceptACT(self.config)
+
+    def _auxiliary_loss(self, out: ACTOutput, batch: Mapping[str, object], metrics: dict[str, float]) -> Tensor:
+        schema = self.config.schema
+        targets = self.processor.concepts(batch, schema, self.device)  # (B, K)
+        probs = out.concepts["probs"]  # K × (B, C_j), each row sums to 1
+        # `paper` treats the pooled attention as logits (softmax on top); `nll` uses it as the distribution.
+        kind = "logits" if self.config.concept_loss == "paper" else "probs"
+        total, per_class = concept_loss(probs, targets, self.config.label_smoothing, kind)
+        metrics["concept_loss"] = float(total.detach())
+        for cls, loss_j, acc in zip(schema.classes, per_class, concept_accuracy(probs, targets)):
+            metrics[f"concept_loss/{cls.name}"] = float(loss_j.detach())
+            metrics[f"concept_acc/{cls.name}"] = acc
+        return self.config.concept_weight * total
+
+    def _concept_probabilities(self, out: ACTOutput) -> dict[str, Tensor]:
+        return dict(zip(self.config.schema.names, out.concepts["probs"]))
+
+    def _concept_names(self) -> list[str]:
+        return self.config.schema.names
+
+
+class ConceptACT(ACT):
+    """ACT with ``n_encoder_layers − 1`` standard layers followed by a ``ConceptEncoderLayer``.
+
+    ::
+
+        X (B, S, D) ─▶ standard layers ─▶ concept layer ─┬▶ Y (B, S, D) ─▶ ACT decoder
+                                                          └▶ α^(j) (B, S, C_j) ─▶ mean over S ─▶ ĉ_j (B, C_j)
+    """
+
+    def _build_encoder(self) -> nn.Module:
+        c = self.config
+        self.concept_layer = ConceptEncoderLayer(self._layer(), c.dim_model, c.schema.sizes)
+        return Encoder([self._layer() for _ in range(c.n_encoder_layers - 1)], c.dim_model, c.pre_norm)
+
+    def encode(self, tokens: Tensor, pos: Tensor, want_concepts: bool) -> tuple[Tensor, dict[str, list[Tensor]]]:
+        x = self.encoder(tokens, pos=pos)
+        y, attention = self.concept_layer(x, pos)  # (B, S, D), K × (B, S, C_j)
+        # Pooling is what the concept loss supervises; it costs nothing next to the layer itself.
+        return y, {"probs": [a.mean(dim=1) for a in attention]}
+
+
+class ConceptEncoderLayer(nn.Module):
+    """A standard encoder layer, then per-class concept attention whose outputs join each token.
+
+    For class j with learnable value embeddings E_j (C_j, D): Q = X W_Q, K = E_j W_K, V = E_j W_V,
+    α^(j) = softmax(Q Kᵀ / √D) (B, S, C_j), o^(j) = W_O (α^(j) V) (B, S, D). Then
+    Y = W_proj [X; o^(1); …; o^(K)] + b (B, S, D): the residual X lets the decoder ignore the concepts.
+    """
+
+    def __init__(self, base: EncoderLayer, dim: int, class_sizes: list[int]):
+        super().__init__()
+        self.base = base
+        self.classes = nn.ModuleList(ClassConceptAttention(dim, n) for n in class_sizes)
+        self.proj = nn.Linear(dim * (len(class_sizes) + 1), dim)
+
+    def forward(self, x: Tensor, pos: Tensor | None = None) -> tuple[Tensor, list[Tensor]]:
+        x = self.base(x, pos=pos)  # (B, S, D)
+        outputs, attention = [x], []
+        for cls in self.classes:
+            o, a = cls(x)  # (B, S, D), (B, S, C_j)
+            outputs.append(o)
+            attention.append(a)
+        return self.proj(torch.cat(outputs, dim=-1)), attention  # (B, S, (K+1)·D) → (B, S, D)
+
+
+class ClassConceptAttention(nn.Module):
+    """Single-head attention from tokens to one class's C_j concept embeddings."""
+
+    def __init__(self, dim: int, num_values: int):
+        super().__init__()
+        self.embeddings = nn.Parameter(torch.empty(num_values, dim))  # E_j (C_j, D)
+        nn.init.xavier_uniform_(self.embeddings)
+        self.q = nn.Linear(dim, dim)
+        self.k = nn.Linear(dim, dim)
+        self.v = nn.Linear(dim, dim)
+        self.out = nn.Linear(dim, dim)
+        self.scale = 1.0 / math.sqrt(dim)
+
+    def forward(self, x: Tensor) -> tuple[Tensor, Tensor]:
+        q = self.q(x)  # (B, S, D)
+        k = self.k(self.embeddings)  # (C, D)
+        v = self.v(self.embeddings)  # (C, D)
+        attn = torch.softmax(q @ k.T * self.scale, dim=-1)  # (B, S, C)
+        return self.out(attn @ v), attn  # (B, S, D), (B, S, C)

@@ -1,0 +1,38 @@
+"""ConceptACT-Heads (paper appendix A, the ablation): ACT plus MLP concept heads on the first encoder token."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from conceptact.concepts import ConceptSchema
+from conceptact.policies.act.configuration_act import ACTConfig
+from conceptact.policies.common.concept_config import coerce_schema
+
+
+@dataclass
+class ConceptACTHeadsConfig(ACTConfig):
+    type: ClassVar[str] = "conceptact-heads"
+
+    concept_schema: Any = None  # ordered classes with named values, as ConceptACTConfig
+    concept_hidden_dim: int = 128  # d_concept of Linear_h (paper table: "Concept dimension 128")
+    concept_dropout: float = 0.2
+    concept_weight: float = 0.2  # λ_concept
+    label_smoothing: float = 0.1  # ε
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.concept_schema = coerce_schema(self.concept_schema, type(self).__name__)
+        if self.concept_hidden_dim < 1:
+            raise ValueError(f"{type(self).__name__}.concept_hidden_dim={self.concept_hidden_dim}: must be ≥ 1")
+        if not 0.0 <= self.label_smoothing < 1.0:
+            raise ValueError(f"{type(self).__name__}.label_smoothing={self.label_smoothing}: expected 0 ≤ ε < 1")
+
+    @property
+    def schema(self) -> ConceptSchema:
+        return self.concept_schema
+
+    def to_dict(self) -> dict[str, Any]:
+        out = super().to_dict()
+        out["concept_schema"] = self.concept_schema.to_list()
+        return out

@@ -1,0 +1,92 @@
+"""Policy registry: method name → (config class, policy class), presets, and loading any checkpoint."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from conceptact.concepts import ConceptClass, ConceptSchema
+from conceptact.policies.act import ACTConfig, ACTPolicy
+from conceptact.policies.act.configuration_act import PRESETS
+from conceptact.policies.common.pretrained import CheckpointError, read_config
+from conceptact.policies.conceptact import ConceptACTConfig, ConceptACTPolicy
+from conceptact.policies.conceptact_heads import ConceptACTHeadsConfig, ConceptACTHeadsPolicy
+
+POLICIES: dict[str, tuple[type[ACTConfig], type[ACTPolicy]]] = {
+    "act": (ACTConfig, ACTPolicy),
+    "conceptact": (ConceptACTConfig, ConceptACTPolicy),
+    "conceptact-heads": (ConceptACTHeadsConfig, ConceptACTHeadsPolicy),
+}
+CONCEPT_METHODS = ("conceptact", "conceptact-heads")
+
+
+def _entry(method: str) -> tuple[type[ACTConfig], type[ACTPolicy]]:
+    if method not in POLICIES:
+        raise ValueError(f"unknown method {method!r}; expected one of {sorted(POLICIES)}")
+    return POLICIES[method]
+
+
+def make_config(method: str, preset: str = "paper", **overrides: Any) -> ACTConfig:
+    """Config for ``method`` from a preset plus field overrides (e.g. ``concept_schema=...``)."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; expected one of {sorted(PRESETS)}")
+    config_cls, _ = _entry(method)
+    values = {**PRESETS[preset], **overrides}
+    if method not in CONCEPT_METHODS:
+        values.pop("concept_schema", None)  # plain ACT ignores concepts rather than failing on them
+    return config_cls(**values)
+
+
+def make_policy(config: ACTConfig, stats: Mapping[str, Mapping] | None = None) -> ACTPolicy:
+    for config_cls, policy_cls in POLICIES.values():
+        if type(config) is config_cls:
+            return policy_cls(config, stats)
+    raise TypeError(f"no policy registered for config type {type(config).__name__}")
+
+
+def load_policy(directory: str | Path, map_location: str = "cpu") -> ACTPolicy:
+    """Load a checkpoint of any registered type (dispatching on config.json's ``type``)."""
+    kind = read_config(directory)["type"]
+    if kind not in POLICIES:
+        raise CheckpointError(f"{Path(directory) / 'config.json'}: unknown policy type {kind!r}; "
+                              f"expected one of {sorted(POLICIES)}")
+    return POLICIES[kind][1].from_pretrained(directory, map_location=map_location)
+
+
+def count_parameters(policy: ACTPolicy) -> int:
+    return sum(p.numel() for p in policy.parameters())
+
+
+# Concept classes of the paper's parameter table (appendix, Table "ConceptACT" hyper-parameters).
+PAPER_SCHEMAS: dict[str, ConceptSchema] = {
+    "sorting": ConceptSchema((
+        ConceptClass("shape", ("cube", "rectangle", "cylinder")),
+        ConceptClass("color", ("red", "green", "yellow", "blue")),
+        ConceptClass("target", ("A", "B")),
+    )),
+    "ordering": ConceptSchema(tuple(
+        ConceptClass(f"object_{i}_{kind}", values)
+        for i in range(3)
+        for kind, values in (("shape", ("cube", "rectangle", "cylinder")),
+                             ("color", ("red", "green", "yellow", "blue")))
+    ) + (ConceptClass("ordering", ("123", "231", "312")),)),
+}
+# The paper's appendix table, in parameters.
+PAPER_PARAMETER_COUNTS = {
+    "sorting": {"act": 51.6e6, "conceptact": 56.1e6, "conceptact-heads": 51.8e6},
+    "ordering": {"act": 51.6e6, "conceptact": 61.3e6, "conceptact-heads": 52.1e6},
+}
+
+
+def parameter_table(preset: str = "paper", methods: tuple[str, ...] | None = None) -> dict[str, dict[str, int]]:
+    """Parameter count of each method for each paper task (6-D state/action, two cameras)."""
+    methods = methods or tuple(POLICIES)
+    table: dict[str, dict[str, int]] = {}
+    for task, schema in PAPER_SCHEMAS.items():
+        table[task] = {}
+        for method in methods:
+            # Counting needs no weights: never attempt an ImageNet download for it.
+            config = make_config(method, preset, concept_schema=schema, pretrained_backbone=False)
+            table[task][method] = count_parameters(make_policy(config))
+    return table

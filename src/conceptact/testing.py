@@ -1,0 +1,25 @@
+"""Synthetic batches for smoke runs, tests and benchmarks (no dataset needed)."""
+
+from __future__ import annotations
+
+import torch
+
+from conceptact.concepts import ConceptSchema
+from conceptact.constants import ACTION, ACTION_IS_PAD, CONCEPTS, OBS_STATE, image_key
+
+
+def synthetic_batch(config, batch_size: int = 2, schema: ConceptSchema | None = None,
+                    generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+    """Random observation/action batch shaped for ``config``; concept targets when a schema is given."""
+    g = generator or torch.Generator().manual_seed(0)
+    H, W = config.image_size
+    batch = {
+        OBS_STATE: torch.randn(batch_size, config.state_dim, generator=g),
+        ACTION: torch.randn(batch_size, config.chunk_size, config.action_dim, generator=g),
+        ACTION_IS_PAD: torch.zeros(batch_size, config.chunk_size, dtype=torch.bool),
+    }
+    for cam in config.cameras:
+        batch[image_key(cam)] = torch.rand(batch_size, 3, H, W, generator=g)
+    if schema is not None:
+        batch[CONCEPTS] = torch.stack([torch.randint(0, n, (batch_size,), generator=g) for n in schema.sizes], dim=1)
+    return batch

@@ -1,0 +1,135 @@
+"""ACT numerics: padding, overfitting, optimiser groups, temporal ensembling, pretrained weights."""
+
+import math
+
+import pytest
+import torch
+
+from conceptact.policies.common.backbone import PretrainedWeightsUnavailable, ResNetBackbone
+from conceptact.policies.common.ensembler import TemporalEnsembler
+from conceptact.testing import synthetic_batch
+
+from .conftest import SCHEMA, tiny_policy
+
+
+def _loss(policy, batch, seed=0):
+    torch.manual_seed(seed)  # the VAE's reparameterisation noise
+    return policy(batch)[0]
+
+
+def test_padded_steps_do_not_change_the_loss(method):
+    policy = tiny_policy(method)
+    batch = synthetic_batch(policy.config, schema=SCHEMA)
+    batch["action_is_pad"][:, 3:] = True
+    base = _loss(policy, batch)
+    padded_changed = {**batch, "action": batch["action"].clone()}
+    padded_changed["action"][:, 3:] += 100.0
+    assert torch.allclose(_loss(policy, padded_changed), base)
+    valid_changed = {**batch, "action": batch["action"].clone()}
+    valid_changed["action"][:, 1] += 1.0
+    assert not torch.allclose(_loss(policy, valid_changed), base)
+
+
+def test_l1_is_averaged_over_valid_elements_only():
+    policy = tiny_policy("act", use_vae=False)
+    batch = synthetic_batch(policy.config)
+    batch["action_is_pad"][:, 2:] = True
+    policy.eval()
+    with torch.no_grad():
+        pred = policy.predict_chunk({k: v for k, v in batch.items() if k.startswith("observation.")})
+    policy.eval()
+    _, metrics = policy(batch)
+    expected = (pred[:, :2] - batch["action"][:, :2]).abs().mean()  # stats are identity here
+    assert metrics["l1_loss"] == pytest.approx(float(expected), rel=1e-5)
+
+
+def test_tiny_model_overfits_one_batch(method):
+    torch.manual_seed(0)
+    policy = tiny_policy(method, cameras=("scene",), image_size=(32, 32), use_vae=False, lr=3e-4, lr_backbone=3e-4)
+    batch = synthetic_batch(policy.config, batch_size=2, schema=SCHEMA)
+    optimizer = torch.optim.AdamW(policy.get_optim_params(), weight_decay=0.0)
+    history = []
+    for _ in range(150):
+        loss, metrics = policy(batch)
+        history.append(metrics["l1_loss"])
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    # Measured (seed 0): L1 starts at ≈1.4 on unit-normal targets, the per-sample mean predictor sits at
+    # ≈0.6, and 150 steps reach ≈0.3; only a model that tells the two samples apart gets below 0.45.
+    assert history[0] > 1.0
+    assert min(history[-5:]) < 0.45
+
+
+def test_every_trainable_parameter_is_in_exactly_one_group(method):
+    policy = tiny_policy(method, lr=2e-4, lr_backbone=3e-6)
+    groups = policy.get_optim_params()
+    ids = [id(p) for g in groups for p in g["params"]]
+    trainable = {id(p) for p in policy.parameters() if p.requires_grad}
+    assert len(ids) == len(set(ids)), "a parameter sits in two groups"
+    assert set(ids) == trainable, "a trainable parameter is in no group"
+    by_name = {g["name"]: g for g in groups}
+    assert by_name["backbone"]["params"] and by_name["main"]["params"]
+    assert by_name["backbone"]["lr"] == 3e-6 and by_name["main"]["lr"] == 2e-4
+    backbone_ids = {id(p) for p in policy.model.backbone.parameters()}
+    assert {id(p) for p in by_name["backbone"]["params"]} == backbone_ids
+    # The optimiser keeps the per-group rates (the public ConceptACT slip: a group silently lost its lr).
+    optimizer = torch.optim.AdamW(groups, lr=1.0)
+    assert sorted(g["lr"] for g in optimizer.param_groups) == [3e-6, 2e-4]
+
+
+def test_batch_norm_is_frozen():
+    policy = tiny_policy("act")
+    norms = [m for m in policy.model.backbone.modules() if "BatchNorm" in type(m).__name__]
+    assert norms and all(type(m).__name__ == "FrozenBatchNorm2d" for m in norms)
+
+
+def test_temporal_ensembler_matches_hand_computation():
+    m = 0.5
+    ens = TemporalEnsembler(coeff=m, chunk_size=3)
+    # Chunks predicted at t = 0, 1, 2 (B = 1, A = 1); entry i is the prediction for step t + i.
+    c0 = torch.tensor([[[1.0], [2.0], [3.0]]])
+    c1 = torch.tensor([[[10.0], [20.0], [30.0]]])
+    c2 = torch.tensor([[[100.0], [200.0], [300.0]]])
+    c3 = torch.tensor([[[1000.0], [0.0], [0.0]]])
+    assert ens.update(c0).item() == pytest.approx(1.0)
+    w0, w1, w2 = 1.0, math.exp(-m), math.exp(-2 * m)  # w_0 for the oldest prediction
+    assert ens.update(c1).item() == pytest.approx((w0 * 2 + w1 * 10) / (w0 + w1))
+    assert ens.update(c2).item() == pytest.approx((w0 * 3 + w1 * 20 + w2 * 100) / (w0 + w1 + w2))
+    # At t = 3 the chunk from t = 0 has expired; the oldest remaining (t = 1) gets weight w_0.
+    assert ens.update(c3).item() == pytest.approx((w0 * 30 + w1 * 200 + w2 * 1000) / (w0 + w1 + w2))
+    ens.reset()
+    assert ens.update(c3).item() == pytest.approx(1000.0)
+
+
+def test_select_action_with_temporal_ensembling_queries_every_step():
+    policy = tiny_policy("act", n_action_steps=1, temporal_ensemble_coeff=0.01).eval()
+    calls = []
+    original = policy.predict_chunk
+    policy.predict_chunk = lambda obs, return_concepts=False: calls.append(1) or original(obs, return_concepts)
+    obs = {k: v[0] for k, v in synthetic_batch(policy.config).items() if k.startswith("observation.")}
+    for _ in range(4):
+        policy.select_action(obs)
+    assert len(calls) == 4
+
+
+def test_chunk_execution_queries_once_per_chunk():
+    policy = tiny_policy("act", n_action_steps=3).eval()
+    obs = {k: v[0] for k, v in synthetic_batch(policy.config).items() if k.startswith("observation.")}
+    chunk = policy.predict_chunk(obs)[0]  # (T, A)
+    actions = [policy.select_action(obs) for _ in range(4)]
+    torch.testing.assert_close(torch.stack(actions[:3]), chunk[:3])
+    assert len(policy._action_queue) == 2  # step 4 started a new chunk of 3
+    policy.reset()
+    assert not policy._action_queue
+
+
+def test_missing_pretrained_weights_fail_with_the_option_name(monkeypatch):
+    import torchvision
+
+    def offline(*args, **kwargs):
+        raise OSError("Name or service not known")
+
+    monkeypatch.setattr(torchvision.models, "resnet18", offline)
+    with pytest.raises(PretrainedWeightsUnavailable, match="pretrained_backbone=false"):
+        ResNetBackbone("resnet18", pretrained=True)

@@ -1,0 +1,123 @@
+"""ConceptACT-Transformer and ConceptACT-Heads: concept layer maths, gradients, losses, masking."""
+
+import math
+
+import pytest
+import torch
+
+from conceptact.policies.common.concept_loss import concept_loss, smoothed_targets
+from conceptact.policies.factory import PAPER_PARAMETER_COUNTS, parameter_table
+from conceptact.testing import synthetic_batch
+
+from .conftest import SCHEMA, tiny_policy
+
+
+def _obs(batch):
+    return {k: v for k, v in batch.items() if k.startswith("observation.")}
+
+
+@pytest.mark.parametrize("method", ["conceptact", "conceptact-heads"])
+def test_concept_predictions_are_distributions(method):
+    policy = tiny_policy(method).eval()
+    probs = policy.predict_concepts(_obs(synthetic_batch(policy.config, batch_size=3)))
+    assert list(probs) == SCHEMA.names
+    for name, size in zip(SCHEMA.names, SCHEMA.sizes):
+        assert probs[name].shape == (3, size)
+        torch.testing.assert_close(probs[name].sum(-1), torch.ones(3))
+
+
+def test_concept_prediction_is_mean_pooled_attention():
+    policy = tiny_policy("conceptact").eval()
+    batch = synthetic_batch(policy.config)
+    model = policy.model
+    captured = {}
+    hook = model.concept_layer.classes[1].register_forward_hook(lambda m, i, o: captured.setdefault("attn", o[1]))
+    probs = policy.predict_concepts(_obs(batch))
+    hook.remove()
+    attn = captured["attn"]  # (B, S, C)
+    n_tokens = 2 + 2 * 2 * 2  # latent + state + 2 cameras × (64/32)²
+    assert attn.shape == (2, n_tokens, 4)
+    torch.testing.assert_close(probs["color"], attn.mean(dim=1))
+
+
+def test_gradients_reach_every_concept_component():
+    policy = tiny_policy("conceptact")
+    loss, _ = policy(synthetic_batch(policy.config, schema=SCHEMA))
+    loss.backward()
+    layer = policy.model.concept_layer
+    for j, cls in enumerate(layer.classes):
+        for name, p in cls.named_parameters():
+            assert p.grad is not None and p.grad.abs().sum() > 0, f"class {j} {name} gets no gradient"
+    assert layer.proj.weight.grad.abs().sum() > 0
+
+
+def test_concept_loss_alone_trains_the_concept_embeddings():
+    policy = tiny_policy("conceptact", concept_loss="nll")
+    batch = synthetic_batch(policy.config, schema=SCHEMA)
+    out = policy.model(*policy.processor.observation(batch, torch.device("cpu")), want_concepts=True)
+    targets = batch["concepts"]
+    loss, _ = concept_loss(out.concepts["probs"], targets, 0.1, "probs")
+    loss.backward()
+    assert all(c.embeddings.grad.abs().sum() > 0 for c in policy.model.concept_layer.classes)
+
+
+def test_smoothed_targets_match_the_paper():
+    q = smoothed_targets(torch.tensor([2]), 4, 0.1)
+    torch.testing.assert_close(q, torch.tensor([[0.025, 0.025, 0.925, 0.025]]))
+
+
+def test_paper_and_nll_losses_hand_computed():
+    p = torch.tensor([[0.7, 0.2, 0.1]])
+    t = torch.tensor([[0]])
+    q = [1 - 0.1 + 0.1 / 3, 0.1 / 3, 0.1 / 3]
+    nll, _ = concept_loss([p], t, 0.1, "probs")
+    assert float(nll) == pytest.approx(-sum(qi * math.log(pi) for qi, pi in zip(q, [0.7, 0.2, 0.1])))
+    ce, _ = concept_loss([p], t, 0.1, "logits")
+    z = sum(math.exp(v) for v in [0.7, 0.2, 0.1])
+    assert float(ce) == pytest.approx(-sum(qi * (pi - math.log(z)) for qi, pi in zip(q, [0.7, 0.2, 0.1])))
+
+
+def test_unknown_concepts_are_masked_out():
+    scores = [torch.tensor([[2.0, 0.0], [0.0, 2.0]])]
+    full, _ = concept_loss(scores, torch.tensor([[0], [0]]), 0.0, "logits")
+    masked, _ = concept_loss(scores, torch.tensor([[0], [-1]]), 0.0, "logits")
+    assert float(masked) == pytest.approx(float(torch.nn.functional.cross_entropy(scores[0][:1], torch.tensor([0]))))
+    assert float(masked) != pytest.approx(float(full))
+    none, _ = concept_loss(scores, torch.tensor([[-1], [-1]]), 0.1, "logits")
+    assert float(none) == 0.0
+
+
+@pytest.mark.parametrize("method", ["conceptact", "conceptact-heads"])
+def test_episode_without_concepts_trains(method):
+    policy = tiny_policy(method)
+    batch = synthetic_batch(policy.config, schema=SCHEMA)
+    batch["concepts"][:] = -1
+    loss, metrics = policy(batch)
+    assert torch.isfinite(loss) and metrics["concept_loss"] == 0.0
+
+
+def test_paper_and_nll_give_different_losses():
+    torch.manual_seed(0)
+    a = tiny_policy("conceptact", concept_loss="paper")
+    b = tiny_policy("conceptact", concept_loss="nll")
+    b.load_state_dict(a.state_dict())
+    batch = synthetic_batch(a.config, schema=SCHEMA)
+    assert a(batch)[1]["concept_loss"] != pytest.approx(b(batch)[1]["concept_loss"])
+
+
+def test_heads_cost_nothing_when_not_asked():
+    policy = tiny_policy("conceptact-heads").eval()
+    calls = []
+    hook = policy.model.concept_heads[0].register_forward_hook(lambda *a: calls.append(1))
+    policy.predict_chunk(_obs(synthetic_batch(policy.config)))
+    assert not calls
+    policy.predict_concepts(_obs(synthetic_batch(policy.config)))
+    hook.remove()
+    assert calls == [1]
+
+
+def test_parameter_counts_match_the_paper_within_one_percent():
+    table = parameter_table("paper")
+    for task, methods in PAPER_PARAMETER_COUNTS.items():
+        for method, reference in methods.items():
+            assert abs(table[task][method] - reference) / reference < 0.01, (task, method, table[task][method])
