@@ -1,7 +1,14 @@
 """Simulated SO-100-style benchmark (SPEC §3): the paper's sorting and ordering tasks in MuJoCo.
 
+Public API::
+
+    task = get_task("sorting", rule="formula")       # rules, configurations, splits, scoring
+    env = make_env("sorting", image_size=(96, 128))   # gymnasium env; also gym.make("conceptact/Sorting-v0")
+    demo = ScriptedDemonstrator(env, rng=np.random.default_rng(0))
+
 ``MUJOCO_GL`` must be chosen before ``mujoco`` is first imported, so it is set here (EGL renders offscreen on
-headless CPU machines); a user's own setting wins.
+headless CPU machines); a user's own setting wins. The env and demonstrator load lazily, so task queries
+(``conceptact tasks show``) never import MuJoCo.
 """
 
 import os
@@ -10,4 +17,37 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from conceptact.sim.tasks import Configuration, Task, get_task, task_names  # noqa: E402
 
-__all__ = ["Configuration", "Task", "get_task", "task_names"]
+_LAZY = {
+    "make_env": "conceptact.sim.env",
+    "ConceptActEnv": "conceptact.sim.env",
+    "register_envs": "conceptact.sim.env",
+    "ScriptedDemonstrator": "conceptact.sim.demonstrator",
+    "run_episode": "conceptact.sim.demonstrator",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'conceptact.sim' has no attribute {name!r}")
+
+
+ENV_IDS = {"sorting": "conceptact/Sorting-v0", "ordering": "conceptact/Ordering-v0"}
+
+
+def _register() -> None:
+    """Make ``gym.make("conceptact/Sorting-v0")`` / ``"conceptact/Ordering-v0"`` work after ``import
+    conceptact.sim`` (entry points are strings, so this imports neither MuJoCo nor the env module).
+    """
+    import gymnasium
+
+    for task, env_id in ENV_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point="conceptact.sim.env:ConceptActEnv", kwargs={"task": task})
+
+
+_register()
+
+__all__ = ["ENV_IDS", "Configuration", "Task", "get_task", "task_names", *_LAZY]

@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 from conceptact.constants import OBS_STATE, image_key
+from conceptact.sim import ENV_IDS  # noqa: F401  (re-exported)
 from conceptact.sim.ik import ArmIK, down_pose
 from conceptact.sim.mjcf import CONTROL_HZ, JOINT_NAMES
 from conceptact.sim.physics import ACTION_HIGH, ACTION_LOW, Cameras, Scene, from_sim
@@ -139,11 +140,8 @@ def make_env(task: str = "sorting", **kwargs: Any) -> ConceptActEnv:
     return ConceptActEnv(task, **kwargs)
 
 
-ENV_IDS = {"sorting": "conceptact/Sorting-v0", "ordering": "conceptact/Ordering-v0"}
-
-
 def register_envs() -> None:
-    """Register ``conceptact/Sorting-v0`` and ``conceptact/Ordering-v0`` with gymnasium (idempotent)."""
-    for task, env_id in ENV_IDS.items():
-        if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point="conceptact.sim.env:ConceptActEnv", kwargs={"task": task})
+    """Register the gymnasium ids (idempotent; ``import conceptact.sim`` already does it)."""
+    from conceptact.sim import _register
+
+    _register()

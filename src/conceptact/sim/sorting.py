@@ -24,7 +24,7 @@ LOCATIONS = tuple(s.name for s in SORTING_LAYOUT.pickups)
 AREAS = tuple(s.name for s in SORTING_LAYOUT.areas)
 
 GENERIC_DESCRIPTION = "Pick up the object and place it in the correct area"
-# A demonstration takes about 150–190 steps (5–6 s at 30 Hz); a policy gets 10 s.
+# A demonstration takes about 135–170 steps (≈ 5 s at 30 Hz); a policy gets 10 s.
 MAX_EPISODE_STEPS = 300
 
 # Scores (paper appendix A): 0 failed grasp, 1 grasped but not placed, 2 placed in the wrong area, 3 correct.
