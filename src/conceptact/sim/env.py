@@ -7,7 +7,10 @@ episode would score if it ended now), ``max_score``, ``is_success``, ``config_id
 specific task string) and ``concepts``.
 
 ``reset(seed=..., options={"config": id})`` places one configuration; without one, a configuration of the
-env's ``split`` (all when ``None``) is drawn from the env's seeded generator.
+env's ``split`` (all when ``None``) is drawn from the env's seeded generator. ``terminated`` is set once the
+score is full (``terminate_on_success``; `collect` turns it off so demonstrations keep their retreat), and
+``truncated`` after ``max_episode_steps`` (the task's by default). ``shadows`` is off by default: it halves
+the rendering rate on CPU.
 """
 
 from __future__ import annotations
