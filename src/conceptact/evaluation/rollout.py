@@ -1,0 +1,207 @@
+"""Closed-loop rollouts of a policy in the simulated benchmark (paper §4; SPEC §3).
+
+``evaluate_policy`` serves three callers with one code path: ``conceptact eval`` (a loaded checkpoint),
+the trainer's periodic evaluation (the in-memory policy being trained; its train/eval mode and execution
+settings are restored afterwards) and ``make demo``. Episodes cycle round-robin through the split's
+configurations and episode ``i`` resets the env with seed ``seed + i``, so two evaluations with the same
+arguments see identical initial states. The policy only ever receives observations: the configuration's
+concepts are read from the env's ``info`` afterwards, to score the policy's concept predictions.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from conceptact.constants import OBS_STATE
+from conceptact.evaluation.results import ConceptPrediction, EpisodeResult, EvalResult
+from conceptact.sim.tasks import Configuration, Task, get_task
+
+
+def evaluate_policy(policy, task: str | Task, split: str | None = "eval", episodes: int | None = None,
+                    seed: int = 0, rule: str | None = None, video_dir: str | Path | None = None,
+                    image_size: tuple[int, int] | None = None, max_steps: int | None = None,
+                    n_action_steps: int | None = None, temporal_ensemble: float | None = None,
+                    configs: Sequence[str] | None = None, progress: bool = True) -> EvalResult:
+    """Roll ``policy`` out and score it; see the module docstring.
+
+    ``episodes=None`` runs one episode per configuration of ``split``; ``N`` runs N episodes round-robin.
+    ``image_size`` defaults to the policy's own, so the processor never resizes. ``max_steps`` overrides
+    the task's episode length (tests, quick checks). ``n_action_steps`` / ``temporal_ensemble`` (the
+    coefficient m) change how the chunks are executed for this evaluation only. ``video_dir`` writes one
+    mp4 per episode.
+    """
+    task = task if isinstance(task, Task) else get_task(task, rule)
+    chosen = _configurations(task, split, configs)
+    n = len(chosen) if episodes is None else int(episodes)
+    if n < 1:
+        raise ValueError(f"episodes must be ≥ 1, got {episodes}")
+    image_size = tuple(image_size or policy.config.image_size)
+    env = _make_env(policy, task, image_size, max_steps)
+    settings = {"task": task.name, "rule": task.rule, "split": split, "episodes": n, "seed": seed,
+                "max_steps": env.max_episode_steps, "image_size": list(image_size),
+                "configs": [c.id for c in chosen], "video_dir": None if video_dir is None else str(video_dir)}
+    start = time.perf_counter()
+    results: list[EpisodeResult] = []
+    try:
+        with _execution(policy, n_action_steps, temporal_ensemble):
+            settings.update(_execution_settings(policy))
+            bar = _progress(n, progress, f"eval {task.name}")
+            for i in range(n):
+                config = chosen[i % len(chosen)]
+                video = _video(video_dir, i, config, env, policy, image_size)
+                results.append(run_episode(policy, env, config, seed + i, episode=i, video=video))
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(score=f"{np.mean([r.score for r in results]):.2f}")
+            if bar is not None:
+                bar.close()
+    finally:
+        env.close()
+    return EvalResult(task=task.name, split=str(split), settings=settings, episodes=results,
+                      wall_time_s=time.perf_counter() - start)
+
+
+def run_episode(policy, env, config: Configuration, seed: int, episode: int = 0, video=None) -> EpisodeResult:
+    """One rollout until the env terminates (full score) or truncates (max steps)."""
+    obs, info = env.reset(seed=seed, options={"config": config.id})
+    policy.reset()
+    truth = dict(info["concepts"])
+    steps, done = 0, False
+    try:
+        while not done:
+            action = policy.select_action(obs)  # (A,)
+            if video is not None:
+                video.add(obs, steps, info["score"], info["max_score"], _overlay(policy, truth))
+            obs, _, terminated, truncated, info = env.step(action.detach().cpu().numpy())
+            steps += 1
+            done = terminated or truncated
+        if video is not None:  # the final state too: frames = steps + 1
+            video.add(obs, steps, info["score"], info["max_score"], _overlay(policy, truth))
+            path = str(video.close())
+    except BaseException:
+        if video is not None:
+            video.abort()
+        raise
+    return EpisodeResult(
+        episode=episode, config_id=config.id, seed=seed, score=int(info["score"]),
+        max_score=int(info["max_score"]), steps=steps, success=bool(info["is_success"]),
+        grasped=any(o.grasped for o in env.scene.object_states()),
+        concepts=concept_predictions(policy, truth), video=path if video is not None else None,
+    )
+
+
+def concept_predictions(policy, truth: dict[str, str] | None = None) -> dict[str, ConceptPrediction]:
+    """The policy's last query's concept probabilities as plain lists with argmax value names."""
+    schema = getattr(policy.config, "schema", None)
+    last = getattr(policy, "last_concepts", None) or {}
+    if schema is None or not last:
+        return {}
+    out = {}
+    for cls in schema.classes:
+        if cls.name not in last:
+            continue
+        probs = last[cls.name].detach().float().cpu().reshape(-1)  # (C,) from (1, C)
+        k = int(probs.argmax())
+        true = (truth or {}).get(cls.name)
+        out[cls.name] = ConceptPrediction(probs=[float(p) for p in probs], value=cls.values[k],
+                                          confidence=float(probs[k]), true=true if true in cls.values else None)
+    return out
+
+
+# --- setup ---------------------------------------------------------------------------------------------
+def _configurations(task: Task, split: str | None, configs: Sequence[str] | None) -> list[Configuration]:
+    chosen = task.configurations_for(split)
+    if configs:
+        wanted = {task.configuration(c).id for c in configs}  # KeyError names an unknown id
+        chosen = [c for c in chosen if c.id in wanted]
+    if not chosen:
+        raise ValueError(f"task {task.name!r}: no configurations in split {split!r}"
+                         + (f" among {list(configs)}" if configs else ""))
+    return chosen
+
+
+def check_compatible(policy, env) -> None:
+    """Fail before the first step if the policy's inputs/outputs don't match the env, naming both sides."""
+    cfg = policy.config
+    state_dim = env.observation_space[OBS_STATE].shape[0]
+    action_dim = env.action_space.shape[0]
+    if cfg.state_dim != state_dim or cfg.action_dim != action_dim:
+        raise ValueError(f"policy state/action size {cfg.state_dim}/{cfg.action_dim} does not match the "
+                         f"{env.task.name!r} env's {state_dim}/{action_dim} (SO-100 joints)")
+
+
+def _make_env(policy, task: Task, image_size: tuple[int, int], max_steps: int | None):
+    from conceptact.sim.env import CAMERAS, make_env
+
+    cameras = tuple(policy.config.cameras)
+    missing = [c for c in cameras if c not in CAMERAS]
+    if missing:
+        raise ValueError(f"policy cameras {list(cameras)} do not match the {task.name!r} env's cameras "
+                         f"{list(CAMERAS)} (missing: {missing})")
+    env = make_env(task, image_size=image_size, cameras=cameras, max_episode_steps=max_steps)
+    try:
+        check_compatible(policy, env)
+    except ValueError:
+        env.close()
+        raise
+    return env
+
+
+@contextmanager
+def _execution(policy, n_action_steps: int | None, temporal_ensemble: float | None):
+    """Temporarily switch chunk execution; restore config, train/eval mode and a fresh queue afterwards."""
+    if n_action_steps is not None and temporal_ensemble is not None:
+        raise ValueError("choose either n_action_steps or temporal_ensemble, not both "
+                         "(temporal ensembling queries the policy every step)")
+    original, was_training = policy.config, policy.training
+    changes = {}
+    if temporal_ensemble is not None:
+        changes = {"n_action_steps": 1, "temporal_ensemble_coeff": float(temporal_ensemble)}
+    elif n_action_steps is not None:
+        changes = {"n_action_steps": int(n_action_steps), "temporal_ensemble_coeff": None}
+    try:
+        if changes:
+            policy.config = original.replace(**changes)  # __post_init__ validates (e.g. n ≤ chunk_size)
+        policy.eval()
+        policy.reset()
+        yield
+    finally:
+        policy.config = original
+        policy.train(was_training)
+        policy.reset()
+
+
+def _execution_settings(policy) -> dict:
+    cfg = policy.config
+    return {"method": getattr(policy, "name", type(policy).__name__), "chunk_size": cfg.chunk_size,
+            "n_action_steps": cfg.n_action_steps, "temporal_ensemble_coeff": cfg.temporal_ensemble_coeff,
+            "cameras": list(cfg.cameras)}
+
+
+def _video(video_dir, i: int, config: Configuration, env, policy, image_size):
+    if video_dir is None:
+        return None
+    from conceptact.evaluation.video import EpisodeVideo
+
+    schema = getattr(policy.config, "schema", None)
+    return EpisodeVideo(Path(video_dir) / f"episode_{i:03d}_{config.id}.mp4", fps=env.metadata["render_fps"],
+                        cameras=policy.config.cameras, image_size=image_size,
+                        concept_names=schema.names if schema is not None else (),
+                        title=f"{env.task.name} {config.id}")
+
+
+def _overlay(policy, truth: dict[str, str]) -> dict[str, tuple[str, float, str | None]]:
+    return {name: (p.value, p.confidence, p.true) for name, p in concept_predictions(policy, truth).items()}
+
+
+def _progress(total: int, enabled: bool, desc: str):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="ep", leave=False)
