@@ -16,6 +16,7 @@ COMMANDS = [
     "conceptact.cli.tasks",
     "conceptact.cli.collect",
     "conceptact.cli.render",
+    "conceptact.cli.eval",
 ]
 
 

@@ -1,0 +1,84 @@
+"""``conceptact eval --checkpoint DIR --task T [--split eval]``: closed-loop rollouts of a saved policy.
+
+Prints per-configuration scores and the mean, and writes ``eval.json`` (default ``DIR/eval.json``; a derived
+artifact, replaced atomically on every run): the aggregates, the settings used, and per episode the
+configuration, seed, score, steps, grasp/success and the policy's final concept predictions. The policy
+never receives concepts. ``--video DIR`` writes one mp4 per episode (both cameras, score, concepts).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from conceptact.sim.tasks import SPLITS, task_names
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("eval", help="evaluate a policy checkpoint in simulation",
+                              description=__doc__.splitlines()[0])
+    p.add_argument("--checkpoint", type=Path, required=True,
+                   help="checkpoint directory (config.json, model.safetensors, stats.safetensors)")
+    p.add_argument("--task", choices=task_names(), required=True)
+    p.add_argument("--split", choices=(*SPLITS, "all"), default="eval",
+                   help="configurations to cycle through (default: the held-out eval split)")
+    p.add_argument("--episodes", type=int, default=None, metavar="N",
+                   help="episodes in total, round-robin over the configurations (default: one per configuration)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--temporal-ensemble", type=float, default=None, metavar="M",
+                      help="query every step and ensemble overlapping chunks with weights exp(-M*i) (ACT: 0.01)")
+    mode.add_argument("--n-action-steps", type=int, default=None, metavar="K",
+                      help="execute K actions of each chunk before querying again (default: the checkpoint's)")
+    p.add_argument("--video", type=Path, default=None, metavar="DIR", help="write one mp4 per episode here")
+    p.add_argument("--json", action="store_true", help="print eval.json to stdout instead of the table")
+    p.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i")
+    p.add_argument("--out", type=Path, default=None, metavar="FILE", help="results file (default DIR/eval.json)")
+    p.add_argument("--rule", default=None, help="sorting rule variant: formula (default) or prose")
+    p.add_argument("--configs", nargs="+", default=None, metavar="ID", help="only these configurations")
+    p.add_argument("--max-steps", type=int, default=None, metavar="T", help="override the task's episode length")
+    p.add_argument("--image-size", type=int, nargs=2, default=None, metavar=("H", "W"),
+                   help="camera render size (default: the policy's image_size, so nothing is resized)")
+    p.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (CUDA when available)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from conceptact.cli.main import CLIError
+    from conceptact.evaluation import evaluate_policy
+    from conceptact.policies import load_policy
+    from conceptact.policies.common.pretrained import atomic_write_bytes
+
+    if args.episodes is not None and args.episodes < 1:
+        raise CLIError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.max_steps is not None and args.max_steps < 1:
+        raise CLIError(f"--max-steps must be >= 1, got {args.max_steps}")
+    policy = load_policy(args.checkpoint, map_location=_device(args.device))
+    result = evaluate_policy(
+        policy, args.task, split=None if args.split == "all" else args.split, episodes=args.episodes,
+        seed=args.seed, rule=args.rule, video_dir=args.video,
+        image_size=tuple(args.image_size) if args.image_size else None, max_steps=args.max_steps,
+        n_action_steps=args.n_action_steps, temporal_ensemble=args.temporal_ensemble, configs=args.configs,
+        progress=not args.no_progress and not args.json,
+    )
+    report = result.to_dict()
+    report["settings"]["checkpoint"] = str(args.checkpoint)
+    out = args.out or args.checkpoint / "eval.json"
+    text = json.dumps(report, indent=2)
+    atomic_write_bytes(Path(out), (text + "\n").encode())
+    if args.json:
+        print(text)
+        return 0
+    print(f"{result.task} / {result.split}: {result.n_episodes} episodes of {args.checkpoint} "
+          f"({result.wall_time_s:.1f} s)")
+    print(result.format_table())
+    print(f"wrote {out}" + (f" and {result.n_episodes} videos in {args.video}" if args.video else ""))
+    return 0
+
+
+def _device(name: str) -> str:
+    import torch
+
+    if name == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    return name
