@@ -1,0 +1,55 @@
+import pytest
+
+from conceptact.evaluation import evaluate_policy
+from conceptact.sim import get_task
+from tests.evaluation.conftest import tiny_policy
+
+
+def test_in_memory_policy_round_robin_and_state_restored():
+    """What the trainer calls: an in-memory policy in train mode comes back in train mode, same config."""
+    policy = tiny_policy("act")
+    policy.train()
+    config = policy.config
+    configs = ["cube-red-1", "rectangle-yellow-3"]
+    result = evaluate_policy(policy, "sorting", episodes=3, seed=7, max_steps=3, configs=configs,
+                             n_action_steps=2, progress=False)
+    assert policy.training and policy.config is config
+    assert [e.config_id for e in result.episodes] == ["cube-red-1", "rectangle-yellow-3", "cube-red-1"]
+    assert [e.seed for e in result.episodes] == [7, 8, 9]
+    assert all(e.steps == 3 and e.max_score == 3 and not e.grasped for e in result.episodes)
+    assert all(e.concepts == {} for e in result.episodes)  # plain ACT has no concepts
+    assert result.settings["n_action_steps"] == 2 and result.settings["max_steps"] == 3
+
+
+def test_concept_predictions_and_truth():
+    policy = tiny_policy("conceptact")
+    result = evaluate_policy(policy, "sorting", episodes=1, max_steps=2, progress=False)
+    (episode,) = result.episodes
+    schema = get_task("sorting").concept_schema
+    assert set(episode.concepts) == set(schema.names)
+    shape = episode.concepts["shape"]
+    assert len(shape.probs) == 3 and abs(sum(shape.probs) - 1) < 1e-4
+    assert shape.value in schema["shape"].values and shape.true == "cube"  # first eval config: cube-red-1
+    assert set(result.concept_accuracy()) == set(schema.names)
+
+
+def test_invalid_arguments():
+    policy = tiny_policy("act")
+    with pytest.raises(ValueError, match="either n_action_steps or temporal_ensemble"):
+        evaluate_policy(policy, "sorting", episodes=1, max_steps=1, n_action_steps=1, temporal_ensemble=0.01,
+                        progress=False)
+    with pytest.raises(ValueError, match="n_action_steps=9 exceeds chunk_size=5"):
+        evaluate_policy(policy, "sorting", episodes=1, max_steps=1, n_action_steps=9, progress=False)
+    assert policy.config.n_action_steps == 5
+    with pytest.raises(ValueError, match="episodes must be"):
+        evaluate_policy(policy, "sorting", episodes=0, progress=False)
+
+
+def test_ordering_with_heads_policy():
+    policy = tiny_policy("conceptact-heads", task="ordering")
+    result = evaluate_policy(policy, "ordering", episodes=1, max_steps=2, progress=False)
+    (episode,) = result.episodes
+    assert episode.max_score == 6 and result.max_score == 6
+    schema = get_task("ordering").concept_schema
+    assert set(episode.concepts) == set(schema.names)
+    assert all(p.true is not None for p in episode.concepts.values())
