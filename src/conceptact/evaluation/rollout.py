@@ -42,7 +42,7 @@ def evaluate_policy(policy, task: str | Task, split: str | None = "eval", episod
         raise ValueError(f"episodes must be ≥ 1, got {episodes}")
     image_size = tuple(image_size or policy.config.image_size)
     env = _make_env(policy, task, image_size, max_steps)
-    settings = {"task": task.name, "rule": task.rule, "split": split, "episodes": n, "seed": seed,
+    settings = {"task": task.name, "rule": task.rule, "split": split or "all", "episodes": n, "seed": seed,
                 "max_steps": env.max_episode_steps, "image_size": list(image_size),
                 "configs": [c.id for c in chosen], "video_dir": None if video_dir is None else str(video_dir)}
     start = time.perf_counter()
@@ -62,7 +62,7 @@ def evaluate_policy(policy, task: str | Task, split: str | None = "eval", episod
                 bar.close()
     finally:
         env.close()
-    return EvalResult(task=task.name, split=str(split), settings=settings, episodes=results,
+    return EvalResult(task=task.name, split=split or "all", settings=settings, episodes=results,
                       wall_time_s=time.perf_counter() - start)
 
 
@@ -71,7 +71,7 @@ def run_episode(policy, env, config: Configuration, seed: int, episode: int = 0,
     obs, info = env.reset(seed=seed, options={"config": config.id})
     policy.reset()
     truth = dict(info["concepts"])
-    steps, done = 0, False
+    steps, done, video_path = 0, False, None
     try:
         while not done:
             action = policy.select_action(obs)  # (A,)
@@ -82,7 +82,7 @@ def run_episode(policy, env, config: Configuration, seed: int, episode: int = 0,
             done = terminated or truncated
         if video is not None:  # the final state too: frames = steps + 1
             video.add(obs, steps, info["score"], info["max_score"], _overlay(policy, truth))
-            path = str(video.close())
+            video_path = str(video.close())
     except BaseException:
         if video is not None:
             video.abort()
@@ -91,7 +91,7 @@ def run_episode(policy, env, config: Configuration, seed: int, episode: int = 0,
         episode=episode, config_id=config.id, seed=seed, score=int(info["score"]),
         max_score=int(info["max_score"]), steps=steps, success=bool(info["is_success"]),
         grasped=any(o.grasped for o in env.scene.object_states()),
-        concepts=concept_predictions(policy, truth), video=path if video is not None else None,
+        concepts=concept_predictions(policy, truth), video=video_path,
     )
 
 
