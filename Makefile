@@ -4,6 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
+export OMP_WAIT_POLICY ?= PASSIVE
 
 .PHONY: demo test lint venv clean
 
