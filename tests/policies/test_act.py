@@ -44,21 +44,26 @@ def test_l1_is_averaged_over_valid_elements_only():
 
 
 def test_tiny_model_overfits_one_batch(method):
+    # chunk_size=1 isolates input conditioning: with random 32×32 images and only three encoder tokens, the
+    # decoder's per-step differentiation (through cross-attention weights alone) takes thousands of steps.
     torch.manual_seed(0)
-    policy = tiny_policy(method, cameras=("scene",), image_size=(32, 32), use_vae=False, lr=3e-4, lr_backbone=3e-4)
-    batch = synthetic_batch(policy.config, batch_size=2, schema=SCHEMA)
+    policy = tiny_policy(method, cameras=("scene",), image_size=(32, 32), chunk_size=1, n_action_steps=1,
+                         lr=1e-3, lr_backbone=1e-3, kl_weight=1.0)
+    batch = synthetic_batch(policy.config, batch_size=4, schema=SCHEMA)
     optimizer = torch.optim.AdamW(policy.get_optim_params(), weight_decay=0.0)
     history = []
-    for _ in range(150):
+    for _ in range(250):
         loss, metrics = policy(batch)
         history.append(metrics["l1_loss"])
+        if metrics["l1_loss"] < 0.3:
+            break
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-    # Measured (seed 0): L1 starts at ≈1.4 on unit-normal targets, the per-sample mean predictor sits at
-    # ≈0.6, and 150 steps reach ≈0.3; only a model that tells the two samples apart gets below 0.45.
+    # Measured (seed 0, act): L1 starts at ≈1.35 on unit-normal targets; predicting each dimension's batch
+    # median gives ≈0.6; ACT passes 0.3 after ≈60 steps. Only a model that uses its inputs gets below 0.3.
     assert history[0] > 1.0
-    assert min(history[-5:]) < 0.45
+    assert history[-1] < 0.3, f"L1 still {history[-1]:.3f} after {len(history)} steps"
 
 
 def test_every_trainable_parameter_is_in_exactly_one_group(method):

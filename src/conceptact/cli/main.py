@@ -11,6 +11,7 @@ import sys
 COMMANDS = [
     "conceptact.cli.params",
     "conceptact.cli.demo",
+    "conceptact.cli.train",
     "conceptact.cli.annotate",
     "conceptact.cli.concepts",
     "conceptact.cli.tasks",
@@ -33,7 +34,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra and not getattr(args, "accepts_overrides", False):
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    args.overrides = extra
     try:
         return int(args.func(args) or 0)
     except (CLIError, FileNotFoundError, FileExistsError, ValueError, KeyError) as err:
@@ -42,5 +47,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # re-import so CLIError is the class verb modules raise, not __main__'s copy
+    from conceptact.cli.main import main as _main
+
+    sys.exit(_main())

@@ -1,0 +1,58 @@
+"""``conceptact train``: train a policy on one or more LeRobot v3.0 datasets.
+
+Unknown ``--key=value`` arguments are config overrides: ``--policy.chunk_size=50`` for the policy,
+``--batch_size=16`` (or ``--train.batch_size=16``) for training fields.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("train", help="train a policy (dotted overrides: --policy.FIELD=VALUE, --FIELD=VALUE)")
+    p.add_argument("--dataset", action="append", default=None, metavar="DIR", help="LeRobot dataset (repeatable)")
+    p.add_argument("--method", default=None, help="act | conceptact | conceptact-heads")
+    p.add_argument("--preset", default=None, help="paper | cpu (default: cpu)")
+    p.add_argument("--steps", type=int, default=None)
+    p.add_argument("--out", default=None, metavar="RUN_DIR")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--data-fraction", type=float, default=None, help="seeded fraction of episodes to train on")
+    p.add_argument("--eval-every", type=int, default=None, help="rollouts in simulation every N steps (0 = off)")
+    p.add_argument("--eval-episodes", type=int, default=None)
+    p.add_argument("--eval-task", default=None, help="sorting | ordering (default: inferred from the concepts)")
+    p.add_argument("--config", default=None, metavar="FILE", help="a saved run config (RUN_DIR/config.json)")
+    p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue a run from its last checkpoint")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=run, accepts_overrides=True)
+
+
+def run(args) -> int:
+    from conceptact.training import TrainConfig, apply_overrides, load_run_config, train
+
+    policy_dict = None
+    if args.resume:
+        cfg, policy_dict = load_run_config(args.resume)
+        cfg.out = str(Path(args.resume))
+    elif args.config:
+        cfg, policy_dict = load_run_config(args.config)
+    else:
+        cfg = TrainConfig()
+    flags = {"datasets": args.dataset, "method": args.method, "preset": args.preset, "steps": args.steps,
+             "out": args.out, "seed": args.seed, "data_fraction": args.data_fraction,
+             "eval_every": args.eval_every, "eval_episodes": args.eval_episodes, "eval_task": args.eval_task}
+    if args.resume and any(v is not None for k, v in flags.items() if k not in ("steps", "datasets")):
+        raise ValueError("--resume continues a run as configured; only --steps (and --dataset) may change")
+    values = {**cfg.to_dict(), **{k: v for k, v in flags.items() if v is not None}}
+    if args.no_progress:
+        values["progress"] = False
+    cfg = apply_overrides(TrainConfig.from_dict(values), args.overrides)
+    if args.overrides and any(o.startswith("--policy.") for o in args.overrides) and policy_dict is not None:
+        raise ValueError("policy overrides can't change a saved policy config (--config/--resume)")
+    if not cfg.datasets:
+        raise ValueError("no dataset given: pass --dataset DIR (one or more)")
+    result = train(cfg, resume=bool(args.resume), policy_config_dict=policy_dict)
+    m = result.last_metrics
+    print(f"trained {cfg.method} for {result.step} steps → {result.checkpoint}  "
+          f"(loss {m.get('loss', float('nan')):.4f}, {result.samples_per_s:.1f} samples/s)")
+    return 0

@@ -1,0 +1,71 @@
+"""Training checkpoints: ``RUN_DIR/checkpoints/<step>/`` with the policy (a loadable checkpoint directory)
+and ``training_state.pt`` (optimiser, scheduler, RNG states, step). Each is built in a temporary directory
+and renamed into place, and ``checkpoints/last`` names the newest complete one, so a run killed
+mid-save never leaves a half-written checkpoint behind.
+"""
+
+from __future__ import annotations
+
+import random
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from conceptact.policies.common.pretrained import CheckpointError, atomic_write_bytes
+
+POLICY_DIR = "pretrained_model"
+STATE_FILE = "training_state.pt"
+
+
+def rng_state() -> dict:
+    state = {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()}
+    if torch.cuda.is_available():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def set_rng_state(state: dict) -> None:
+    random.setstate(state["python"])
+    np.random.set_state(state["numpy"])
+    torch.set_rng_state(state["torch"])
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def save_checkpoint(run_dir: Path, step: int, policy, optimizer, scheduler) -> Path:
+    root = run_dir / "checkpoints"
+    root.mkdir(parents=True, exist_ok=True)
+    final = root / f"{step:07d}"
+    tmp = Path(tempfile.mkdtemp(dir=root, prefix=f".{step:07d}."))
+    try:
+        policy.save_pretrained(tmp / POLICY_DIR)
+        torch.save({"step": step, "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
+                    "rng": rng_state()}, tmp / STATE_FILE)
+        if final.exists():
+            shutil.rmtree(final)
+        tmp.rename(final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    atomic_write_bytes(root / "last", final.name.encode())
+    return final
+
+
+def last_checkpoint(run_dir: Path) -> Path:
+    pointer = run_dir / "checkpoints" / "last"
+    if not pointer.is_file():
+        raise CheckpointError(f"{run_dir}: no checkpoint to resume from (missing {pointer})")
+    path = run_dir / "checkpoints" / pointer.read_text().strip()
+    if not (path / STATE_FILE).is_file():
+        raise CheckpointError(f"{pointer} names {path}, which has no {STATE_FILE}")
+    return path
+
+
+def load_training_state(path: Path) -> dict:
+    try:
+        return torch.load(path / STATE_FILE, map_location="cpu", weights_only=False)
+    except Exception as err:  # truncated pickle, zip errors
+        raise CheckpointError(f"{path / STATE_FILE}: corrupt or unreadable ({type(err).__name__}: {err})") from err

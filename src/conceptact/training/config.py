@@ -1,0 +1,118 @@
+"""The training run's config: one dataclass, saved next to the outputs (STYLE §3).
+
+Policy fields are not duplicated here: ``policy`` holds dotted overrides (``--policy.chunk_size=50``) applied
+on top of the method's preset, and the resolved policy config is saved beside this one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+@dataclass
+class TrainConfig:
+    datasets: list[str] = field(default_factory=list)  # LeRobot v3.0 dataset directories
+    method: str = "conceptact"  # act | conceptact | conceptact-heads
+    preset: str = "cpu"  # paper | cpu (policies/act/configuration_act.py)
+    steps: int = 1000
+    batch_size: int = 8  # global batch (split across processes under torchrun); paper: 8
+    seed: int = 0
+    data_fraction: float = 1.0  # seeded episode subset (sample-efficiency study)
+    holdout: float = 0.2  # episodes held out for validation loss (paper's learning-efficiency figure)
+    out: str = "runs/run"
+    policy: dict[str, Any] = field(default_factory=dict)  # dotted overrides of the policy config
+
+    grad_clip_norm: float = 10.0
+    warmup_steps: int = 0  # linear learning-rate warm-up, then constant (ACT trains at a constant rate)
+    num_workers: int = 0  # DataLoader workers; 0 suits 2-core machines (frames are decoded once into a cache)
+    device: str = "auto"  # auto → cuda when present (bf16 autocast), else cpu
+
+    log_every: int = 50
+    val_every: int = 250
+    val_batches: int = 8  # validation loss over at most this many batches of the hold-out
+    save_every: int = 1000
+    eval_every: int = 0  # periodic rollouts in simulation (0 = off)
+    eval_episodes: int = 10  # paper: 10 test episodes per evaluation
+    eval_task: str | None = None  # sorting | ordering; inferred from the concept classes when unset
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        self.datasets = [str(d) for d in self.datasets]
+        if self.steps < 1:
+            raise ValueError(f"TrainConfig.steps={self.steps}: must be ≥ 1")
+        if self.batch_size < 1:
+            raise ValueError(f"TrainConfig.batch_size={self.batch_size}: must be ≥ 1")
+        if not 0.0 < self.data_fraction <= 1.0:
+            raise ValueError(f"TrainConfig.data_fraction={self.data_fraction}: expected 0 < F ≤ 1")
+        if not 0.0 <= self.holdout < 1.0:
+            raise ValueError(f"TrainConfig.holdout={self.holdout}: expected 0 ≤ holdout < 1")
+        for name in ("log_every", "val_every", "save_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"TrainConfig.{name}={getattr(self, name)}: must be ≥ 1")
+        if self.eval_every < 0 or self.eval_episodes < 1:
+            raise ValueError("TrainConfig.eval_every must be ≥ 0 and eval_episodes ≥ 1")
+        if self.device not in ("auto", "cpu", "cuda") and not self.device.startswith("cuda:"):
+            raise ValueError(f"TrainConfig.device={self.device!r}: expected auto, cpu, cuda or cuda:N")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], where: str = "config") -> TrainConfig:
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"{where}: unknown training field(s) {unknown}; known: {sorted(known)}")
+        return cls(**data)
+
+
+def parse_value(text: str) -> Any:
+    """CLI override value: JSON when it parses (numbers, true/false, null, lists), else the raw string."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        lowered = text.lower()
+        if lowered in ("true", "false"):
+            return lowered == "true"
+        if lowered in ("none", "null"):
+            return None
+        return text
+
+
+def apply_overrides(config: TrainConfig, overrides: list[str]) -> TrainConfig:
+    """``--policy.chunk_size=50`` / ``--train.batch_size=16`` / ``--batch_size=16`` style overrides."""
+    values = config.to_dict()
+    train_fields = set(values)
+    for item in overrides:
+        if not item.startswith("--") or "=" not in item:
+            raise ValueError(f"override {item!r}: expected --policy.FIELD=VALUE or --FIELD=VALUE")
+        key, raw = item[2:].split("=", 1)
+        value = parse_value(raw)
+        if key.startswith("policy."):
+            values["policy"] = {**values["policy"], key[len("policy."):]: value}
+            continue
+        key = key.removeprefix("train.")
+        if key not in train_fields or key == "policy":
+            raise ValueError(f"override {item!r}: unknown field {key!r}; training fields: {sorted(train_fields)}")
+        values[key] = value
+    return TrainConfig.from_dict(values, where="overrides")
+
+
+def load_run_config(path: str | Path) -> tuple[TrainConfig, dict[str, Any] | None]:
+    """A saved run config (``RUN_DIR/config.json`` or a file): the training config and the resolved policy."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "config.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no run config there")
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not valid JSON ({err})") from err
+    if not isinstance(data, dict) or "train" not in data:
+        raise ValueError(f"{path}: expected {{'train': {{...}}, 'policy': {{...}}}}")
+    return TrainConfig.from_dict(data["train"], where=str(path)), data.get("policy")

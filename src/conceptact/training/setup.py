@@ -1,0 +1,98 @@
+"""Everything a run needs before its first step: datasets and splits, the policy config, the policy."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from conceptact.concepts import ConceptSchema
+from conceptact.constants import ACTION, OBS_STATE, camera_name
+from conceptact.data import EpisodeFrameDataset, LeRobotDataset, combined_stats, split_episodes
+from conceptact.policies import CONCEPT_METHODS, make_config
+from conceptact.policies.act.configuration_act import ACTConfig
+
+
+@dataclass
+class RunData:
+    datasets: list[LeRobotDataset]
+    train: EpisodeFrameDataset
+    val: EpisodeFrameDataset | None
+    train_episodes: list[list[int]]
+    val_episodes: list[list[int]]
+    schema: ConceptSchema | None
+    stats: dict
+
+
+def open_datasets(paths: list[str]) -> list[LeRobotDataset]:
+    if not paths:
+        raise ValueError("no dataset given: pass --dataset DIR (one or more)")
+    return [LeRobotDataset(p) for p in paths]
+
+
+def dataset_schema(datasets: list[LeRobotDataset]) -> ConceptSchema | None:
+    schemas = [ds.concepts.schema if ds.concepts is not None else None for ds in datasets]
+    first = schemas[0]
+    for ds, s in zip(datasets[1:], schemas[1:]):
+        if s != first:
+            raise ValueError(f"{ds.root}: concept schema {s.names if s else None} differs from "
+                             f"{datasets[0].root}'s {first.names if first else None}")
+    return first
+
+
+def resolve_policy_config(method: str, preset: str, datasets: list[LeRobotDataset],
+                          overrides: dict[str, Any]) -> ACTConfig:
+    """Policy config whose features match the datasets (state/action size, cameras, image size)."""
+    ds = datasets[0]
+    schema = dataset_schema(datasets)
+    if method in CONCEPT_METHODS and schema is None:
+        raise ValueError(f"method {method!r} trains on concept annotations, but {ds.root} has no "
+                         "meta/concepts.json; add them with `conceptact annotate` or use --method act")
+    if not ds.camera_keys:
+        raise ValueError(f"{ds.root}: no camera features; ACT-family policies need at least one camera")
+    height, width = ds.features[ds.camera_keys[0]]["shape"][:2]
+    derived = {
+        "state_dim": int(ds.features[OBS_STATE]["shape"][0]),
+        "action_dim": int(ds.features[ACTION]["shape"][0]),
+        "cameras": tuple(camera_name(k) for k in ds.camera_keys),
+        "image_size": (int(height), int(width)),
+    }
+    if schema is not None:
+        derived["concept_schema"] = schema
+    return make_config(method, preset, **{**derived, **overrides})
+
+
+def check_compatible(config: ACTConfig, datasets: list[LeRobotDataset], where: str) -> None:
+    """A checkpoint and datasets must agree on state/action size and cameras; name both when they don't."""
+    for ds in datasets:
+        state = int(ds.features[OBS_STATE]["shape"][0])
+        action = int(ds.features[ACTION]["shape"][0])
+        cams = tuple(camera_name(k) for k in ds.camera_keys)
+        if state != config.state_dim or action != config.action_dim:
+            raise ValueError(f"{where} expects state/action sizes {config.state_dim}/{config.action_dim}, "
+                             f"but {ds.root} has {state}/{action}")
+        missing = [c for c in config.cameras if c not in cams]
+        if missing:
+            raise ValueError(f"{where} expects cameras {list(config.cameras)}, but {ds.root} has {list(cams)} "
+                             f"(missing {missing})")
+
+
+def build_run_data(datasets: list[LeRobotDataset], config: ACTConfig, fraction: float, holdout: float,
+                   seed: int) -> RunData:
+    train_eps, val_eps = [], []
+    for ds in datasets:
+        train, val = split_episodes(ds.num_episodes, fraction=fraction, holdout=holdout, seed=seed)
+        if not train:
+            raise ValueError(f"{ds.root}: {ds.num_episodes} episodes leave none for training with "
+                             f"data_fraction={fraction}, holdout={holdout}")
+        train_eps.append(list(train))
+        val_eps.append(list(val))
+    schema = getattr(config, "concept_schema", None)
+    size = tuple(config.image_size)
+    train_ds = EpisodeFrameDataset(datasets, config.chunk_size, episodes=train_eps, image_size=size,
+                                   concept_schema=schema)
+    val_ds = None
+    if any(val_eps):
+        val_ds = EpisodeFrameDataset(datasets, config.chunk_size, episodes=val_eps, image_size=size,
+                                     concept_schema=schema)
+    return RunData(datasets, train_ds, val_ds, train_eps, val_eps, schema,
+                   combined_stats(datasets, keys=[OBS_STATE, ACTION]))

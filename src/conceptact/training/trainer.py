@@ -1,0 +1,211 @@
+"""The training loop: small named steps (build, train_step, validate, checkpoint) around one ``train()``."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from conceptact.policies import make_policy
+from conceptact.policies.common.pretrained import atomic_write_bytes
+from conceptact.seeding import set_seed
+from conceptact.training.checkpoint import (
+    POLICY_DIR,
+    last_checkpoint,
+    load_training_state,
+    save_checkpoint,
+    set_rng_state,
+)
+from conceptact.training.config import TrainConfig
+from conceptact.training.distributed import (
+    DistInfo,
+    average_metrics,
+    barrier,
+    init_distributed,
+    pick_device,
+    shutdown,
+)
+from conceptact.training.logger import METRICS_FILE, MetricsLogger
+from conceptact.training.sampler import StepBatchSampler
+from conceptact.training.setup import build_run_data, check_compatible, open_datasets, resolve_policy_config
+
+
+@dataclass
+class TrainResult:
+    run_dir: Path
+    step: int
+    last_metrics: dict
+    samples_per_s: float
+    checkpoint: Path
+
+
+def train(cfg: TrainConfig, resume: bool = False, policy_config_dict: dict | None = None) -> TrainResult:
+    """Train per ``cfg`` into ``cfg.out``; with ``resume`` continue from its last checkpoint exactly."""
+    run_dir = Path(cfg.out)
+    device = pick_device(cfg.device)
+    info = init_distributed(device)
+    try:
+        return _train(cfg, run_dir, device, info, resume, policy_config_dict)
+    finally:
+        shutdown(info)
+
+
+def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> TrainResult:
+    set_seed(cfg.seed)
+    datasets = open_datasets(cfg.datasets)
+    if policy_config_dict is not None:  # resume or --config: the saved, resolved policy config wins
+        from conceptact.policies.factory import POLICIES
+
+        policy_config = POLICIES[cfg.method][0].from_dict(policy_config_dict)
+        check_compatible(policy_config, datasets, f"policy config of {run_dir}")
+    else:
+        policy_config = resolve_policy_config(cfg.method, cfg.preset, datasets, cfg.policy)
+    data = build_run_data(datasets, policy_config, cfg.data_fraction, cfg.holdout, cfg.seed)
+    policy = make_policy(policy_config, data.stats).to(device)
+    optimizer = torch.optim.AdamW(policy.get_optim_params(), weight_decay=policy_config.weight_decay)
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: min(1.0, (s + 1) / max(1, cfg.warmup_steps)))
+    start = 0
+    if resume:
+        start = _restore(run_dir, policy, optimizer, scheduler)
+    elif info.is_main:
+        _prepare_run_dir(run_dir, cfg, policy_config, data)
+    barrier(info)
+    model = DistributedDataParallel(policy) if info.enabled else policy
+    logger = MetricsLogger(run_dir, enabled=info.is_main)
+    sampler = StepBatchSampler(len(data.train), cfg.batch_size, cfg.seed, start, info.rank, info.world_size)
+    loader = DataLoader(data.train, batch_sampler=sampler, num_workers=cfg.num_workers,
+                        generator=torch.Generator().manual_seed(cfg.seed), persistent_workers=cfg.num_workers > 0)
+    if cfg.num_workers == 0:
+        data.train.preload()
+    metrics, rate, ckpt = {}, 0.0, None
+    bar = tqdm(total=cfg.steps, initial=start, disable=not (cfg.progress and info.is_main), unit="step",
+               dynamic_ncols=True)
+    tic, window = time.perf_counter(), 0
+    batches = iter(loader)
+    for step in range(start, cfg.steps):
+        metrics = average_metrics(train_step(model, policy, optimizer, scheduler, next(batches), cfg, device), info)
+        done = step + 1
+        window += cfg.batch_size
+        bar.update(1)
+        if done % cfg.log_every == 0 or done == cfg.steps:
+            rate = window / max(time.perf_counter() - tic, 1e-9)
+            tic, window = time.perf_counter(), 0
+            lrs = {f"lr/{g.get('name', i)}": g["lr"] for i, g in enumerate(optimizer.param_groups)}
+            logger.log(done, "train", {**metrics, **lrs, "samples_per_s": rate})
+            bar.set_postfix(loss=f"{metrics['loss']:.3f}", samples_s=f"{rate:.1f}")
+        if data.val is not None and (done % cfg.val_every == 0 or done == cfg.steps):
+            logger.log(done, "val", validate(policy, data.val, cfg, device))
+        if cfg.eval_every and done % cfg.eval_every == 0 and info.is_main:
+            logger.log(done, "eval", evaluate_in_sim(policy, cfg, data))
+        if done % cfg.save_every == 0 or done == cfg.steps:
+            if info.is_main:
+                ckpt = save_checkpoint(run_dir, done, policy, optimizer, scheduler)
+            barrier(info)
+    bar.close()
+    logger.close()
+    return TrainResult(run_dir, cfg.steps, metrics, rate, ckpt or last_checkpoint(run_dir))
+
+
+def train_step(model, policy, optimizer, scheduler, batch, cfg: TrainConfig, device: torch.device) -> dict:
+    model.train()
+    autocast = (torch.autocast("cuda", dtype=torch.bfloat16) if device.type == "cuda"
+                else contextlib.nullcontext())
+    with autocast:
+        loss, metrics = model(batch)
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    grad_norm = torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.grad_clip_norm)
+    optimizer.step()
+    scheduler.step()
+    metrics["grad_norm"] = float(grad_norm)
+    return metrics
+
+
+@torch.no_grad()
+def validate(policy, dataset, cfg: TrainConfig, device: torch.device) -> dict:
+    """Mean losses on the held-out episodes in eval mode (z = 0, no dropout): the deployment-time error.
+
+    A fixed, evenly spaced subset of frames keeps it cheap and comparable across steps.
+    """
+    n = len(dataset)
+    count = min(n, cfg.val_batches * cfg.batch_size)
+    indices = [int(i * n / count) for i in range(count)]
+    was_training = policy.training
+    policy.eval()
+    sums: dict[str, float] = {}
+    batches = 0
+    for start in range(0, count, cfg.batch_size):
+        samples = [dataset[i] for i in indices[start:start + cfg.batch_size]]
+        batch = torch.utils.data.default_collate(samples)
+        _, metrics = policy(batch)
+        for k, v in metrics.items():
+            if not math.isnan(v):
+                sums[k] = sums.get(k, 0.0) + v
+        batches += 1
+    policy.train(was_training)
+    return {k: v / batches for k, v in sums.items()}
+
+
+def evaluate_in_sim(policy, cfg: TrainConfig, data) -> dict:
+    from conceptact.evaluation import evaluate_policy
+
+    task = cfg.eval_task or infer_task(data.schema)
+    result = evaluate_policy(policy, task, split="eval", episodes=cfg.eval_episodes, seed=cfg.seed, progress=False)
+    summary = result.to_dict()
+    return {k: v for k, v in summary.items() if isinstance(v, (int, float))}
+
+
+def infer_task(schema) -> str:
+    names = set(schema.names) if schema is not None else set()
+    if "ordering" in names:
+        return "ordering"
+    if "target" in names:
+        return "sorting"
+    raise ValueError("cannot tell the simulated task from the dataset's concepts; pass --eval-task sorting|ordering")
+
+
+def _prepare_run_dir(run_dir: Path, cfg: TrainConfig, policy_config, data) -> None:
+    if (run_dir / "checkpoints").exists():
+        raise FileExistsError(f"{run_dir}: already holds a run; use --resume {run_dir} to continue it or "
+                              "choose another --out")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    saved = {"train": cfg.to_dict(), "policy": policy_config.to_dict(),
+             "episodes": {"train": data.train_episodes, "val": data.val_episodes}}
+    atomic_write_bytes(run_dir / "config.json", json.dumps(saved, indent=2).encode())
+    (run_dir / METRICS_FILE).unlink(missing_ok=True)
+
+
+def _restore(run_dir: Path, policy, optimizer, scheduler) -> int:
+    path = last_checkpoint(run_dir)
+    saved = make_policy_from_checkpoint(path / POLICY_DIR)
+    policy.load_state_dict(saved.state_dict())
+    policy.processor = saved.processor
+    state = load_training_state(path)
+    optimizer.load_state_dict(state["optimizer"])
+    scheduler.load_state_dict(state["scheduler"])
+    set_rng_state(state["rng"])
+    step = int(state["step"])
+    _truncate_metrics(run_dir / METRICS_FILE, step)
+    return step
+
+
+def make_policy_from_checkpoint(path: Path):
+    from conceptact.policies import load_policy
+
+    return load_policy(path)
+
+
+def _truncate_metrics(path: Path, step: int) -> None:
+    """Drop records logged after the checkpoint we resume from: they will be logged again."""
+    if not path.is_file():
+        return
+    keep = [line for line in path.read_text().splitlines() if line.strip() and json.loads(line)["step"] <= step]
+    atomic_write_bytes(path, ("\n".join(keep) + "\n" if keep else "").encode())

@@ -1,0 +1,115 @@
+"""Training runs end to end on a tiny synthetic dataset: resume, logs, errors, overrides."""
+
+import json
+
+import pytest
+import torch
+
+from conceptact.policies import load_policy
+from conceptact.policies.common.pretrained import CheckpointError
+from conceptact.training import TrainConfig, apply_overrides, load_run_config, train
+from conceptact.training.logger import read_metrics
+from conceptact.training.sampler import StepBatchSampler
+from tests.data.conftest import make_dataset
+
+from .conftest import tiny_config
+
+
+def _weights(run_dir):
+    return load_policy(run_dir / "checkpoints" / "0000006" / "pretrained_model").state_dict()
+
+
+def test_resume_is_exact(dataset, tmp_path):
+    # Dropout and the VAE's noise make every step depend on the restored RNG state.
+    straight = train(tiny_config(dataset, tmp_path / "a", policy={**tiny_config(dataset, "x").policy,
+                                                                    "dropout": 0.1}))
+    first = tiny_config(dataset, tmp_path / "b", steps=3)
+    first.policy["dropout"] = 0.1
+    train(first)
+    saved, policy_dict = load_run_config(tmp_path / "b")
+    saved.steps = 6
+    resumed = train(saved, resume=True, policy_config_dict=policy_dict)
+    assert resumed.step == straight.step == 6
+    a, b = _weights(tmp_path / "a"), _weights(tmp_path / "b")
+    assert a.keys() == b.keys()
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+    # The metrics of the resumed run are the uninterrupted run's, step for step.
+    losses = lambda run: [(m["step"], m["loss"]) for m in read_metrics(run) if m["split"] == "train"]  # noqa: E731
+    assert losses(tmp_path / "a") == losses(tmp_path / "b")
+
+
+def test_metrics_file_has_the_logged_keys(dataset, tmp_path):
+    train(tiny_config(dataset, tmp_path / "run"))
+    records = read_metrics(tmp_path / "run")
+    train_rec = [r for r in records if r["split"] == "train"]
+    val_rec = [r for r in records if r["split"] == "val"]
+    assert [r["step"] for r in train_rec] == [1, 2, 3, 4, 5, 6]
+    assert [r["step"] for r in val_rec] == [3, 6]
+    expected = {"loss", "l1_loss", "kl_loss", "concept_loss", "concept_acc/shape", "concept_acc/color",
+                "lr/main", "lr/backbone", "samples_per_s", "grad_norm"}
+    assert expected <= set(train_rec[-1])
+    assert {"loss", "l1_loss", "concept_loss"} <= set(val_rec[-1])
+    assert "kl_loss" not in val_rec[-1]  # validation runs as deployed: z = 0, no posterior
+    assert list((tmp_path / "run" / "tensorboard").glob("events.out.tfevents.*"))
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert saved["train"]["method"] == "conceptact" and saved["policy"]["type"] == "conceptact"
+    assert saved["policy"]["cameras"] == ["scene", "wrist"] and saved["policy"]["dim_model"] == 32
+    train_eps, val_eps = saved["episodes"]["train"][0], saved["episodes"]["val"][0]
+    assert set(train_eps).isdisjoint(val_eps) and len(val_eps) == 1  # 20 % of 5 episodes
+
+
+def test_concept_method_needs_annotations(tmp_path):
+    bare = make_dataset(tmp_path / "bare", lengths=(6, 6), concepts=False)
+    with pytest.raises(ValueError, match="meta/concepts.json"):
+        train(tiny_config(bare, tmp_path / "run"))
+    result = train(tiny_config(bare, tmp_path / "act", method="act", steps=2, holdout=0.0))  # ACT needs none
+    assert result.step == 2
+
+
+def test_resume_with_mismatched_dataset_fails(dataset, tmp_path):
+    train(tiny_config(dataset, tmp_path / "run", steps=3))
+    one_cam = make_dataset(tmp_path / "one_cam", lengths=(6, 6), cameras=("observation.images.scene",))
+    saved, policy_dict = load_run_config(tmp_path / "run")
+    saved.datasets = [str(one_cam)]
+    with pytest.raises(ValueError, match=r"expects cameras \['scene', 'wrist'\].*missing \['wrist'\]"):
+        train(saved, resume=True, policy_config_dict=policy_dict)
+
+
+def test_corrupt_training_state_fails_clearly(dataset, tmp_path):
+    train(tiny_config(dataset, tmp_path / "run", steps=3))
+    state = tmp_path / "run" / "checkpoints" / "0000003" / "training_state.pt"
+    state.write_bytes(state.read_bytes()[:200])
+    saved, policy_dict = load_run_config(tmp_path / "run")
+    saved.steps = 6
+    with pytest.raises(CheckpointError, match="training_state.pt"):
+        train(saved, resume=True, policy_config_dict=policy_dict)
+
+
+def test_existing_run_is_not_overwritten(dataset, tmp_path):
+    train(tiny_config(dataset, tmp_path / "run", steps=3))
+    with pytest.raises(FileExistsError, match="--resume"):
+        train(tiny_config(dataset, tmp_path / "run", steps=3))
+
+
+def test_overrides():
+    cfg = apply_overrides(TrainConfig(), ["--policy.chunk_size=5", "--batch_size=16", "--train.seed=4",
+                                          "--policy.pretrained_backbone=false", "--policy.cameras=[\"scene\"]"])
+    assert cfg.policy == {"chunk_size": 5, "pretrained_backbone": False, "cameras": ["scene"]}
+    assert cfg.batch_size == 16 and cfg.seed == 4
+    with pytest.raises(ValueError, match="unknown field 'bach_size'"):
+        apply_overrides(TrainConfig(), ["--bach_size=16"])
+    with pytest.raises(ValueError, match="steps=0"):
+        apply_overrides(TrainConfig(), ["--steps=0"])
+
+
+def test_sampler_is_a_function_of_step():
+    full = StepBatchSampler(10, 4, seed=1)
+    stream = iter(full)
+    batches = [next(stream) for _ in range(6)]
+    assert batches == [full.batch(s) for s in range(6)]
+    resumed = iter(StepBatchSampler(10, 4, seed=1, start_step=4))
+    assert next(resumed) == batches[4]
+    halves = [StepBatchSampler(10, 4, seed=1, rank=r, world_size=2).batch(3) for r in range(2)]
+    assert sorted(halves[0] + halves[1]) == sorted(batches[3])
+    assert len(set(batches[0] + batches[1])) == 8  # no repeats within an epoch
