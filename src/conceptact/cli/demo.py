@@ -1,41 +1,31 @@
-"""``conceptact demo``: the main job. Until the end-to-end pipeline lands it is a real smoke run:
-build each policy at the ``cpu`` preset, take one training step on synthetic data, print loss and size.
-"""
+"""``conceptact demo``: the main job, end to end with nothing downloaded (see conceptact.experiments.demo)."""
 
 from __future__ import annotations
 
-import time
-
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="end-to-end demo on the embedded default")
+    p = sub.add_parser("demo", help="collect sorting demos, train ACT and ConceptACT (cpu preset), evaluate, report")
+    p.add_argument("--out", default="demo_output", help="output folder (its runs/ and report/ are replaced)")
+    p.add_argument("--steps", type=int, default=None, help="training steps per method")
+    p.add_argument("--episodes-per-config", type=int, default=None, help="demonstrations per training configuration")
+    p.add_argument("--methods", nargs="+", default=None, help="default: act conceptact")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    import torch
+    from conceptact.experiments.demo import DemoConfig, format_table, run_demo
 
-    from conceptact.policies import CONCEPT_METHODS, POLICIES, count_parameters, make_config, make_policy
-    from conceptact.policies.factory import PAPER_SCHEMAS
-    from conceptact.seeding import set_seed
-    from conceptact.testing import synthetic_batch
-
-    schema = PAPER_SCHEMAS["sorting"]
-    for method in POLICIES:
-        set_seed(args.seed)
-        config = make_config(method, "cpu", concept_schema=schema)
-        policy = make_policy(config)
-        optimizer = torch.optim.AdamW(policy.get_optim_params(), weight_decay=config.weight_decay)
-        batch = synthetic_batch(config, batch_size=4, schema=schema if method in CONCEPT_METHODS else None)
-        start = time.perf_counter()
-        policy.train()
-        loss, metrics = policy(batch)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-        step_s = time.perf_counter() - start
-        action = policy.select_action({k: v[0] for k, v in batch.items() if k.startswith("observation.")})
-        print(f"{method:<18} params {count_parameters(policy) / 1e6:6.2f}M  loss {metrics['loss']:9.3f}  "
-              f"step {step_s:5.2f}s  action {tuple(action.shape)}")
+    values = {"out": args.out, "seed": args.seed, "progress": not args.no_progress}
+    if args.steps is not None:
+        values["steps"] = args.steps
+    if args.episodes_per_config is not None:
+        values["episodes_per_config"] = args.episodes_per_config
+    if args.methods:
+        values["methods"] = tuple(args.methods)
+    summary = run_demo(DemoConfig(**values))
+    print()
+    print(format_table(summary))
+    print(f"report: {args.out}/report (summary.json, training_curves.png, videos/)")
     return 0

@@ -18,7 +18,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("eval", help="evaluate a policy checkpoint in simulation",
                               description=__doc__.splitlines()[0])
     p.add_argument("--checkpoint", type=Path, required=True,
-                   help="checkpoint directory (config.json, model.safetensors, stats.safetensors)")
+                   help="policy checkpoint directory, a training checkpoint, or a run directory (its last checkpoint)")
     p.add_argument("--task", choices=task_names(), required=True)
     p.add_argument("--split", choices=(*SPLITS, "all"), default="eval",
                    help="configurations to cycle through (default: the held-out eval split)")
@@ -53,6 +53,9 @@ def run(args) -> int:
         raise CLIError(f"--episodes must be >= 1, got {args.episodes}")
     if args.max_steps is not None and args.max_steps < 1:
         raise CLIError(f"--max-steps must be >= 1, got {args.max_steps}")
+    from conceptact.training.checkpoint import resolve_policy_dir
+
+    args.checkpoint = resolve_policy_dir(args.checkpoint)
     policy = load_policy(args.checkpoint, map_location=_device(args.device))
     result = evaluate_policy(
         policy, args.task, split=None if args.split == "all" else args.split, episodes=args.episodes,

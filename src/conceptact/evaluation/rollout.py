@@ -26,14 +26,15 @@ def evaluate_policy(policy, task: str | Task, split: str | None = "eval", episod
                     seed: int = 0, rule: str | None = None, video_dir: str | Path | None = None,
                     image_size: tuple[int, int] | None = None, max_steps: int | None = None,
                     n_action_steps: int | None = None, temporal_ensemble: float | None = None,
-                    configs: Sequence[str] | None = None, progress: bool = True) -> EvalResult:
+                    configs: Sequence[str] | None = None, progress: bool = True,
+                    video_episodes: int | None = None) -> EvalResult:
     """Roll ``policy`` out and score it; see the module docstring.
 
     ``episodes=None`` runs one episode per configuration of ``split``; ``N`` runs N episodes round-robin.
     ``image_size`` defaults to the policy's own, so the processor never resizes. ``max_steps`` overrides
     the task's episode length (tests, quick checks). ``n_action_steps`` / ``temporal_ensemble`` (the
     coefficient m) change how the chunks are executed for this evaluation only. ``video_dir`` writes one
-    mp4 per episode.
+    mp4 per episode (only the first ``video_episodes`` when given).
     """
     task = task if isinstance(task, Task) else get_task(task, rule)
     chosen = _configurations(task, split, configs)
@@ -53,7 +54,8 @@ def evaluate_policy(policy, task: str | Task, split: str | None = "eval", episod
             bar = _progress(n, progress, f"eval {task.name}")
             for i in range(n):
                 config = chosen[i % len(chosen)]
-                video = _video(video_dir, i, config, env, policy, image_size)
+                record = video_episodes is None or i < video_episodes
+                video = _video(video_dir if record else None, i, config, env, policy, image_size)
                 results.append(run_episode(policy, env, config, seed + i, episode=i, video=video))
                 if bar is not None:
                     bar.update(1)

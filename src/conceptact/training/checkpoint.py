@@ -69,3 +69,17 @@ def load_training_state(path: Path) -> dict:
         return torch.load(path / STATE_FILE, map_location="cpu", weights_only=False)
     except Exception as err:  # truncated pickle, zip errors
         raise CheckpointError(f"{path / STATE_FILE}: corrupt or unreadable ({type(err).__name__}: {err})") from err
+
+
+def resolve_policy_dir(path: str | Path) -> Path:
+    """A policy directory from what a user is likely to pass: the policy itself, a training checkpoint
+    (``…/checkpoints/0001000``) or a run directory (its last checkpoint).
+    """
+    path = Path(path)
+    if (path / "config.json").is_file() and (path / "model.safetensors").exists():
+        return path
+    if (path / POLICY_DIR).is_dir():
+        return path / POLICY_DIR
+    if (path / "checkpoints" / "last").is_file():
+        return last_checkpoint(path) / POLICY_DIR
+    return path  # let the loader report what is missing

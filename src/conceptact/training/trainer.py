@@ -159,8 +159,7 @@ def evaluate_in_sim(policy, cfg: TrainConfig, data) -> dict:
 
     task = cfg.eval_task or infer_task(data.schema)
     result = evaluate_policy(policy, task, split="eval", episodes=cfg.eval_episodes, seed=cfg.seed, progress=False)
-    summary = result.to_dict()
-    return {k: v for k, v in summary.items() if isinstance(v, (int, float))}
+    return {**result.summary(), "wall_time_s": result.wall_time_s}
 
 
 def infer_task(schema) -> str:

@@ -1,0 +1,126 @@
+"""The main job (``make demo``): collect sorting demonstrations, train ACT and ConceptACT at the ``cpu``
+preset, evaluate both on the held-out configurations, and write a report.
+
+Everything lands in one output folder (default ``demo_output/``)::
+
+    dataset/                 LeRobot v3.0 sorting demonstrations with concepts (reused when complete)
+    runs/<method>/           training runs (config, metrics.jsonl, TensorBoard, checkpoints)
+    report/summary.json      {"methods": {m: {mean_score, success_rate, grasp_rate, episodes}}, "wall_time_s"}
+    report/training_curves.png, report/videos/<method>/…mp4, report/eval_<method>.json
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from conceptact.policies.common.pretrained import atomic_write_bytes
+
+
+@dataclass
+class DemoConfig:
+    out: str = "demo_output"
+    task: str = "sorting"
+    episodes_per_config: int = 2  # 40 training configurations × 2 = 80 demonstrations
+    steps: int = 2000  # per method; see README for the wall time this gives on 2 cores
+    batch_size: int = 8
+    methods: tuple[str, ...] = ("act", "conceptact")
+    eval_episodes: int | None = None  # None: one episode per held-out configuration (10 for sorting)
+    video_episodes: int = 1  # rollout videos kept per method
+    seed: int = 0
+    configs: tuple[str, ...] | None = None  # training configurations to collect (None: the whole train split)
+    eval_max_steps: int | None = None  # shorter rollouts (smoke tests); None: the task's limit
+    progress: bool = True
+    policy: dict = field(default_factory=dict)  # policy overrides (tests shrink the model)
+
+    def __post_init__(self) -> None:
+        if self.steps < 1 or self.episodes_per_config < 1:
+            raise ValueError("DemoConfig: steps and episodes_per_config must be ≥ 1")
+
+
+def run_demo(cfg: DemoConfig) -> dict:
+    start = time.perf_counter()
+    out = Path(cfg.out)
+    dataset = collect_dataset(cfg, out / "dataset")
+    report = out / "report"
+    results, curves = {}, {}
+    for method in cfg.methods:
+        run_dir = train_method(cfg, method, dataset, out / "runs" / method)
+        results[method], curves[method] = evaluate_method(cfg, method, run_dir, report)
+    from conceptact.experiments.plots import plot_training_curves
+
+    plot_training_curves(curves, report / "training_curves.png")
+    summary = {"methods": results, "wall_time_s": round(time.perf_counter() - start, 1),
+               "config": asdict(cfg)}
+    atomic_write_bytes(report / "summary.json", json.dumps(summary, indent=2).encode())
+    return summary
+
+
+def collect_dataset(cfg: DemoConfig, path: Path) -> Path:
+    """Collect once; a complete dataset from an earlier demo run is reused (collection is deterministic)."""
+    from conceptact.cli.main import main as cli
+    from conceptact.data import LeRobotDataset
+    from conceptact.sim import get_task
+
+    configs = list(cfg.configs or [c.id for c in get_task(cfg.task).configurations_for("train")])
+    expected = len(configs) * cfg.episodes_per_config
+    if path.exists():
+        try:
+            ds = LeRobotDataset(path)
+            if ds.num_episodes == expected:
+                print(f"reusing {path} ({ds.num_episodes} episodes)")
+                return path
+        except (ValueError, FileNotFoundError, KeyError):
+            pass  # incomplete or from other settings: collect afresh
+    args = ["collect", "--task", cfg.task, "--split", "train", "--episodes-per-config", str(cfg.episodes_per_config),
+            "--out", str(path), "--seed", str(cfg.seed), "--overwrite", "--configs", *configs]
+    if not cfg.progress:
+        args.append("--no-progress")
+    if cli(args) != 0:
+        raise RuntimeError("demo: collecting the dataset failed (see the message above)")
+    return path
+
+
+def train_method(cfg: DemoConfig, method: str, dataset: Path, run_dir: Path) -> Path:
+    from conceptact.training import TrainConfig, train
+
+    if run_dir.exists():
+        shutil.rmtree(run_dir)  # the demo's own output from an earlier run
+    tcfg = TrainConfig(datasets=[str(dataset)], method=method, preset="cpu", steps=cfg.steps,
+                       batch_size=cfg.batch_size, seed=cfg.seed, out=str(run_dir), policy=dict(cfg.policy),
+                       log_every=max(1, min(50, cfg.steps // 10)), val_every=max(1, cfg.steps // 5),
+                       save_every=cfg.steps, progress=cfg.progress)
+    print(f"training {method} for {cfg.steps} steps (batch {cfg.batch_size}) → {run_dir}")
+    result = train(tcfg)
+    print(f"  {method}: final loss {result.last_metrics.get('loss', float('nan')):.3f}, "
+          f"{result.samples_per_s:.1f} samples/s")
+    return run_dir
+
+
+def evaluate_method(cfg: DemoConfig, method: str, run_dir: Path, report: Path) -> tuple[dict, list[dict]]:
+    from conceptact.evaluation import evaluate_policy
+    from conceptact.policies import load_policy
+    from conceptact.training.checkpoint import resolve_policy_dir
+    from conceptact.training.logger import read_metrics
+
+    policy = load_policy(resolve_policy_dir(run_dir))
+    videos = report / "videos" / method
+    if videos.exists():
+        shutil.rmtree(videos)
+    result = evaluate_policy(policy, cfg.task, split="eval", episodes=cfg.eval_episodes, seed=cfg.seed,
+                             progress=cfg.progress, video_dir=videos, video_episodes=cfg.video_episodes,
+                             max_steps=cfg.eval_max_steps)
+    atomic_write_bytes(report / f"eval_{method}.json", json.dumps(result.to_dict(), indent=2).encode())
+    return result.summary(), read_metrics(run_dir)
+
+
+def format_table(summary: dict) -> str:
+    rows = [f"{'method':<14}{'mean score':>12}{'success':>10}{'grasp':>8}{'episodes':>10}"]
+    for method, r in summary["methods"].items():
+        rows.append(f"{method:<14}{r['mean_score']:>8.2f}/{r['max_score']:<3}{r['success_rate']:>10.0%}"
+                    f"{r['grasp_rate']:>8.0%}{r['episodes']:>10}")
+    rows.append(f"wall time {summary['wall_time_s'] / 60:.1f} min")
+    return "\n".join(rows)
