@@ -138,3 +138,14 @@ def test_missing_pretrained_weights_fail_with_the_option_name(monkeypatch):
     monkeypatch.setattr(torchvision.models, "resnet18", offline)
     with pytest.raises(PretrainedWeightsUnavailable, match="pretrained_backbone=false"):
         ResNetBackbone("resnet18", pretrained=True)
+
+
+def test_group_norm_backbone_for_random_init():
+    policy = tiny_policy("act", backbone_norm="group_norm")
+    norms = [type(m).__name__ for m in policy.model.backbone.modules() if "Norm" in type(m).__name__]
+    assert norms and set(norms) == {"GroupNorm"}
+    assert any(p.requires_grad for n, p in policy.model.backbone.named_parameters() if "bn" in n)
+    with pytest.raises(ValueError, match="cannot load ImageNet batch-norm weights"):
+        ResNetBackbone("resnet18", pretrained=True, norm="group_norm")
+    with pytest.raises(ValueError, match="backbone_norm='layer'"):
+        ResNetBackbone("resnet18", pretrained=False, norm="layer")

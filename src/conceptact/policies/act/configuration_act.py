@@ -27,6 +27,7 @@ class ACTConfig:
     # --- vision --------------------------------------------------------------------------------------------
     vision_backbone: str = "resnet18"
     pretrained_backbone: bool = True  # ImageNet-1K V1; fails loudly offline (set False to train from scratch)
+    backbone_norm: str = "frozen_bn"  # frozen_bn (ACT) | group_norm (for random init; see common/backbone.py)
 
     # --- transformer (paper: dim 512, 16 heads, ff 3200, 4 encoder / 1 decoder layers) ------------------
     dim_model: int = 512
@@ -103,13 +104,15 @@ class ACTConfig:
 
 # Presets are overrides on top of the dataclass defaults (which are the `paper` preset).
 # `cpu`: sized so the simulated tasks train on 2 CPU cores in tens of minutes. ImageNet weights can't be
-# downloaded offline, so the backbone trains from scratch at the main learning rate; d=256 / ff 1024 cut a
+# downloaded offline, so the backbone trains from scratch at the main learning rate, with GroupNorm in
+# place of frozen batch norm (frozen statistics of a random network normalise nothing); d=256 / ff 1024 cut a
 # step to ≈ 40 % of the paper model (the random-init ResNet-18 dominates at 96×128); chunk 20 (0.67 s at 30 Hz)
 # matches the short simulated episodes and keeps the decoder cheap; 2 VAE layers suffice for a 6-D action.
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "cpu": {
         "pretrained_backbone": False,
+        "backbone_norm": "group_norm",
         "dim_model": 256,
         "n_heads": 8,
         "dim_feedforward": 1024,

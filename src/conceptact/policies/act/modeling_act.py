@@ -227,7 +227,7 @@ class ACT(nn.Module):
             self.vae_encoder = Encoder([self._layer() for _ in range(c.n_vae_encoder_layers)], D, c.pre_norm)
             self.vae_latent_proj = nn.Linear(D, 2 * c.latent_dim)
             self.register_buffer("vae_pos", sinusoidal_1d(2 + c.chunk_size, D)[None], persistent=False)
-        self.backbone = ResNetBackbone(c.vision_backbone, c.pretrained_backbone)
+        self.backbone = ResNetBackbone(c.vision_backbone, c.pretrained_backbone, c.backbone_norm)
         self.image_proj = nn.Conv2d(self.backbone.out_channels, D, kernel_size=1)
         self.latent_proj = nn.Linear(c.latent_dim, D)
         self.state_proj = nn.Linear(c.state_dim, D)

@@ -1,7 +1,11 @@
-"""ResNet image backbone with frozen batch norm, returning the last feature map (ACT §2.2, SPEC §2).
+"""ResNet image backbone returning the last feature map (ACT §2.2, SPEC §2).
 
-Batch norm is frozen (running statistics and affine terms become buffers) because ACT trains with batch 8,
-far too small for batch statistics; torchvision's ``FrozenBatchNorm2d`` does exactly that.
+``norm="frozen_bn"`` (ACT): batch norm frozen to the pretrained ImageNet statistics (running statistics and
+affine terms become buffers), because ACT trains with batch 8, far too small for batch statistics;
+torchvision's ``FrozenBatchNorm2d`` does exactly that. From random initialisation, though, frozen batch
+norm is the identity and the 18-layer network trains unnormalised (measured here: no grasp after 1000
+steps). ``norm="group_norm"`` replaces it with GroupNorm (C/16 groups), independent of batch size, the
+choice LeRobot's diffusion policy makes for the same reason; it cannot load ImageNet batch-norm weights.
 """
 
 from __future__ import annotations
@@ -15,6 +19,10 @@ _WEIGHTS = {
     "resnet34": "ResNet34_Weights.IMAGENET1K_V1",
 }
 _CHANNELS = {"resnet18": 512, "resnet34": 512}
+_NORMS = {
+    "frozen_bn": FrozenBatchNorm2d,
+    "group_norm": lambda channels: nn.GroupNorm(channels // 16, channels),
+}
 
 
 class PretrainedWeightsUnavailable(RuntimeError):
@@ -24,13 +32,18 @@ class PretrainedWeightsUnavailable(RuntimeError):
 class ResNetBackbone(nn.Module):
     """(B, 3, H, W) ImageNet-normalised images → (B, C, H/32, W/32) features; shared by all cameras."""
 
-    def __init__(self, name: str = "resnet18", pretrained: bool = True):
+    def __init__(self, name: str = "resnet18", pretrained: bool = True, norm: str = "frozen_bn"):
         super().__init__()
         if name not in _WEIGHTS:
             raise ValueError(f"vision_backbone={name!r}: expected one of {sorted(_WEIGHTS)}")
+        if norm not in _NORMS:
+            raise ValueError(f"backbone_norm={norm!r}: expected one of {sorted(_NORMS)}")
+        if pretrained and norm != "frozen_bn":
+            raise ValueError(f"backbone_norm={norm!r} cannot load ImageNet batch-norm weights; "
+                             "use backbone_norm=frozen_bn with pretrained_backbone=true")
         weights = _WEIGHTS[name] if pretrained else None
         try:
-            resnet = getattr(torchvision.models, name)(weights=weights, norm_layer=FrozenBatchNorm2d)
+            resnet = getattr(torchvision.models, name)(weights=weights, norm_layer=_NORMS[norm])
         except Exception as err:  # URLError, hash mismatch, no cache: all mean "no weights"
             raise PretrainedWeightsUnavailable(
                 f"could not obtain ImageNet weights {weights} for {name} ({type(err).__name__}: {err}). "
