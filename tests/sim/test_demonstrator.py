@@ -2,9 +2,10 @@
 
 import numpy as np
 import pytest
-from conftest import demo_episode
 
 from conceptact.sim.demonstrator import ScriptedDemonstrator
+
+from .conftest import demo_episode
 
 
 @pytest.mark.parametrize("config", ["cube-green-2", "cube-red-4", "rectangle-yellow-1", "cylinder-green-5"])

@@ -2,10 +2,11 @@
 
 import numpy as np
 import pytest
-from conftest import demo_episode
 
 from conceptact.sim.ordering import stack_levels
 from conceptact.sim.tasks import ObjectState
+
+from .conftest import demo_episode
 
 
 def test_sorting_untouched_object_scores_0(sorting_env):
