@@ -5,6 +5,7 @@ import math
 import pytest
 import torch
 
+from conceptact.policies import CONCEPT_METHODS
 from conceptact.policies.common.backbone import PretrainedWeightsUnavailable, ResNetBackbone
 from conceptact.policies.common.ensembler import TemporalEnsembler
 from conceptact.testing import synthetic_batch
@@ -46,9 +47,13 @@ def test_l1_is_averaged_over_valid_elements_only():
 def test_tiny_model_overfits_one_batch(method):
     # chunk_size=1 isolates input conditioning: with random 32×32 images and only three encoder tokens, the
     # decoder's per-step differentiation (through cross-attention weights alone) takes thousands of steps.
+    # concept_weight=0: on this batch the concepts are random labels, and the `paper` concept loss (which can
+    # never go below ≈1 per class) then holds ConceptACT's L1 at ≈0.52 for 250 steps (measured); without it
+    # the action path overfits like ACT's (0.04 after 200 steps). Concept learning has its own tests.
     torch.manual_seed(0)
     policy = tiny_policy(method, cameras=("scene",), image_size=(32, 32), chunk_size=1, n_action_steps=1,
-                         lr=1e-3, lr_backbone=1e-3, kl_weight=1.0)
+                         lr=1e-3, lr_backbone=1e-3, kl_weight=1.0,
+                         **({"concept_weight": 0.0} if method in CONCEPT_METHODS else {}))
     batch = synthetic_batch(policy.config, batch_size=4, schema=SCHEMA)
     optimizer = torch.optim.AdamW(policy.get_optim_params(), weight_decay=0.0)
     history = []
