@@ -113,3 +113,18 @@ def test_sampler_is_a_function_of_step():
     halves = [StepBatchSampler(10, 4, seed=1, rank=r, world_size=2).batch(3) for r in range(2)]
     assert sorted(halves[0] + halves[1]) == sorted(batches[3])
     assert len(set(batches[0] + batches[1])) == 8  # no repeats within an epoch
+
+
+def test_periodic_simulation_eval_is_logged(tmp_path):
+    from conceptact.cli.main import main
+
+    ds = tmp_path / "ds"
+    assert main(["collect", "--task", "sorting", "--configs", "cube-green-1", "--out", str(ds), "--no-progress",
+                 "--video-codec", "h264"]) == 0
+    cfg = tiny_config(ds, tmp_path / "run", steps=2, holdout=0.0, eval_every=2, eval_episodes=2,
+                      eval_max_steps=5, log_every=2, save_every=2)
+    train(cfg)
+    evals = [r for r in read_metrics(tmp_path / "run") if r["split"] == "eval"]
+    assert len(evals) == 1 and evals[0]["step"] == 2
+    assert evals[0]["episodes"] == 2 and 0.0 <= evals[0]["mean_score"] <= 3.0
+    assert {"success_rate", "grasp_rate", "wall_time_s"} <= set(evals[0])

@@ -25,7 +25,7 @@ class DemoConfig:
     out: str = "demo_output"
     task: str = "sorting"
     episodes_per_config: int = 2  # 40 training configurations × 2 = 80 demonstrations
-    steps: int = 1800  # per method: the demo stays under 30 min on 2 cores (README)
+    steps: int = 1400  # per method: keeps the whole demo under 30 min on 2 cores (README)
     batch_size: int = 8
     methods: tuple[str, ...] = ("act", "conceptact")
     eval_episodes: int | None = None  # None: one episode per held-out configuration (10 for sorting)

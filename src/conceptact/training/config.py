@@ -38,6 +38,7 @@ class TrainConfig:
     eval_every: int = 0  # periodic rollouts in simulation (0 = off)
     eval_episodes: int = 10  # paper: 10 test episodes per evaluation
     eval_task: str | None = None  # sorting | ordering; inferred from the concept classes when unset
+    eval_max_steps: int | None = None  # shorter rollouts for quick checks; None: the task's episode limit
     progress: bool = True
 
     def __post_init__(self) -> None:

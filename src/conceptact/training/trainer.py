@@ -158,7 +158,8 @@ def evaluate_in_sim(policy, cfg: TrainConfig, data) -> dict:
     from conceptact.evaluation import evaluate_policy
 
     task = cfg.eval_task or infer_task(data.schema)
-    result = evaluate_policy(policy, task, split="eval", episodes=cfg.eval_episodes, seed=cfg.seed, progress=False)
+    result = evaluate_policy(policy, task, split="eval", episodes=cfg.eval_episodes, seed=cfg.seed, progress=False,
+                             max_steps=cfg.eval_max_steps)
     return {**result.summary(), "wall_time_s": result.wall_time_s}
 
 
