@@ -25,7 +25,7 @@ class DemoConfig:
     out: str = "demo_output"
     task: str = "sorting"
     episodes_per_config: int = 2  # 40 training configurations × 2 = 80 demonstrations
-    steps: int = 1400  # per method: keeps the whole demo under 30 min on 2 cores (README)
+    steps: int = 1200  # per method: 1400 took 30.1 min in all on 2 cores; 1200 keeps it under 30 (README)
     batch_size: int = 8
     methods: tuple[str, ...] = ("act", "conceptact")
     eval_episodes: int | None = None  # None: one episode per held-out configuration (10 for sorting)
