@@ -45,30 +45,30 @@ def test_l1_is_averaged_over_valid_elements_only():
 
 
 def test_tiny_model_overfits_one_batch(method):
-    # chunk_size=1 isolates input conditioning: with random 32×32 images and only three encoder tokens, the
-    # decoder's per-step differentiation (through cross-attention weights alone) takes thousands of steps.
-    # concept_weight=0: on this batch the concepts are random labels, and the `paper` concept loss (which can
-    # never go below ≈1 per class) then holds ConceptACT's L1 at ≈0.52 for 250 steps (measured); without it
-    # the action path overfits like ACT's (0.04 after 200 steps). Concept learning has its own tests.
+    # chunk_size=1 isolates input conditioning (with three encoder tokens, per-step differences only come
+    # through cross-attention weights and take thousands of steps). pre_norm and no VAE: from some seeds the
+    # post-norm tiny model sits on the batch-median plateau (L1 ≈ 0.5) for 500+ steps (measured), which says
+    # nothing about correctness. concept_weight=0: random concept labels on this batch would fight the
+    # action loss (measured: ConceptACT's L1 held at ≈0.52); concept learning has its own tests.
     torch.manual_seed(0)
     policy = tiny_policy(method, cameras=("scene",), image_size=(32, 32), chunk_size=1, n_action_steps=1,
-                         lr=1e-3, lr_backbone=1e-3, kl_weight=1.0,
+                         lr=1e-3, lr_backbone=1e-3, use_vae=False, pre_norm=True,
                          **({"concept_weight": 0.0} if method in CONCEPT_METHODS else {}))
     batch = synthetic_batch(policy.config, batch_size=4, schema=SCHEMA)
     optimizer = torch.optim.AdamW(policy.get_optim_params(), weight_decay=0.0)
     history = []
-    for _ in range(250):
+    for _ in range(200):
         loss, metrics = policy(batch)
         history.append(metrics["l1_loss"])
-        if metrics["l1_loss"] < 0.3:
+        if metrics["l1_loss"] < 0.1:
             break
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-    # Measured (seed 0, act): L1 starts at ≈1.35 on unit-normal targets; predicting each dimension's batch
-    # median gives ≈0.6; ACT passes 0.3 after ≈60 steps. Only a model that uses its inputs gets below 0.3.
+    # Measured (seed 0): L1 starts at ≈1.1–1.4; predicting each dimension's batch median gives ≈0.6; every
+    # method passes 0.1 after 51–55 steps. Only a model that uses its inputs gets below 0.1.
     assert history[0] > 1.0
-    assert history[-1] < 0.3, f"L1 still {history[-1]:.3f} after {len(history)} steps"
+    assert history[-1] < 0.1, f"L1 still {history[-1]:.3f} after {len(history)} steps"
 
 
 def test_every_trainable_parameter_is_in_exactly_one_group(method):

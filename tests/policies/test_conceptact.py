@@ -31,7 +31,10 @@ def test_concept_prediction_is_mean_pooled_attention():
     batch = synthetic_batch(policy.config)
     model = policy.model
     captured = {}
-    hook = model.concept_layer.classes[1].register_forward_hook(lambda m, i, o: captured.setdefault("attn", o[1]))
+    def keep(module, inputs, output):
+        captured["attn"] = output[1]  # returns None: a hook's return value would replace the output
+
+    hook = model.concept_layer.classes[1].register_forward_hook(keep)
     probs = policy.predict_concepts(_obs(batch))
     hook.remove()
     attn = captured["attn"]  # (B, S, C)
