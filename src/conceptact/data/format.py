@@ -9,8 +9,6 @@ so a killed process leaves either the old file or the new one, never half of one
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -19,6 +17,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from conceptact.atomic import atomic_write_bytes  # noqa: F401  (re-exported)
 from conceptact.constants import EPISODE_INDEX, FRAME_INDEX, INDEX, TASK_INDEX, TIMESTAMP
 
 CODEBASE_VERSION = "v3.0"
@@ -230,22 +229,6 @@ def read_parquet(path: Path, columns: list[str] | None = None) -> pa.Table:
             raise ValueError(f"{path}: missing column(s) {absent}; has {table.column_names}")
         table = table.select(columns)
     return table
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write via a temp file in the same directory + fsync + ``os.replace`` (atomic on POSIX)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def write_json(path: Path, data: Any) -> None:

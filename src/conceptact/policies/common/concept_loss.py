@@ -54,3 +54,12 @@ def concept_accuracy(probs: list[Tensor], targets: Tensor) -> list[float]:
         else:
             out.append(float((p[known].argmax(-1) == targets[known, j]).float().mean()))
     return out
+
+
+def record_concept_metrics(metrics: dict[str, float], schema, total: Tensor, per_class: list[Tensor],
+                           scores: list[Tensor], targets: Tensor) -> None:
+    """The concept entries every concept policy logs: total loss, per-class loss and accuracy."""
+    metrics["concept_loss"] = float(total.detach())
+    for cls, loss_j, acc in zip(schema.classes, per_class, concept_accuracy(scores, targets)):
+        metrics[f"concept_loss/{cls.name}"] = float(loss_j.detach())
+        metrics[f"concept_acc/{cls.name}"] = acc

@@ -12,7 +12,7 @@ import torch
 from torch import Tensor, nn
 
 from conceptact.policies.act.modeling_act import ACT, ACTOutput, ACTPolicy
-from conceptact.policies.common.concept_loss import concept_accuracy, concept_loss
+from conceptact.policies.common.concept_loss import concept_loss, record_concept_metrics
 from conceptact.policies.common.transformer import Encoder, EncoderLayer
 from conceptact.policies.conceptact.configuration_conceptact import ConceptACTConfig
 
@@ -33,10 +33,7 @@ class ConceptACTPolicy(ACTPolicy):
         # `paper` treats the pooled attention as logits (softmax on top); `nll` uses it as the distribution.
         kind = "logits" if self.config.concept_loss == "paper" else "probs"
         total, per_class = concept_loss(probs, targets, self.config.label_smoothing, kind)
-        metrics["concept_loss"] = float(total.detach())
-        for cls, loss_j, acc in zip(schema.classes, per_class, concept_accuracy(probs, targets)):
-            metrics[f"concept_loss/{cls.name}"] = float(loss_j.detach())
-            metrics[f"concept_acc/{cls.name}"] = acc
+        record_concept_metrics(metrics, schema, total, per_class, probs, targets)
         return self.config.concept_weight * total
 
     def _concept_probabilities(self, out: ACTOutput) -> dict[str, Tensor]:

@@ -12,7 +12,7 @@ import torch
 from torch import Tensor, nn
 
 from conceptact.policies.act.modeling_act import ACT, ACTOutput, ACTPolicy
-from conceptact.policies.common.concept_loss import concept_accuracy, concept_loss
+from conceptact.policies.common.concept_loss import concept_loss, record_concept_metrics
 from conceptact.policies.conceptact_heads.configuration_conceptact_heads import ConceptACTHeadsConfig
 
 
@@ -28,10 +28,7 @@ class ConceptACTHeadsPolicy(ACTPolicy):
         targets = self.processor.concepts(batch, schema, self.device)  # (B, K)
         logits = out.concepts["logits"]  # K × (B, C_j)
         total, per_class = concept_loss(logits, targets, self.config.label_smoothing, "logits")
-        metrics["concept_loss"] = float(total.detach())
-        for cls, loss_j, acc in zip(schema.classes, per_class, concept_accuracy(logits, targets)):
-            metrics[f"concept_loss/{cls.name}"] = float(loss_j.detach())
-            metrics[f"concept_acc/{cls.name}"] = acc
+        record_concept_metrics(metrics, schema, total, per_class, logits, targets)
         return self.config.concept_weight * total
 
     def _concept_probabilities(self, out: ACTOutput) -> dict[str, Tensor]:
