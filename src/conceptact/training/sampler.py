@@ -22,26 +22,23 @@ class StepBatchSampler(Sampler[list[int]]):
         self.n, self.batch_size, self.seed = num_samples, batch_size, seed
         self.start_step, self.rank, self.world_size = start_step, rank, world_size
         self.per_epoch = num_samples // batch_size
+        self._cached_epoch, self._cached_perm = -1, torch.empty(0, dtype=torch.long)
 
     def _permutation(self, epoch: int) -> torch.Tensor:
-        g = torch.Generator().manual_seed(self.seed * 100_003 + epoch)
-        return torch.randperm(self.n, generator=g)
+        if epoch != self._cached_epoch:  # one shuffle per epoch, however batches are asked for
+            g = torch.Generator().manual_seed(self.seed * 100_003 + epoch)
+            self._cached_epoch, self._cached_perm = epoch, torch.randperm(self.n, generator=g)
+        return self._cached_perm
 
     def batch(self, step: int) -> list[int]:
         epoch, k = divmod(step, self.per_epoch)
-        perm = self._permutation(epoch)
-        full = perm[k * self.batch_size:(k + 1) * self.batch_size]  # the global batch (batch_size,)
+        full = self._permutation(epoch)[k * self.batch_size:(k + 1) * self.batch_size]  # global batch (batch_size,)
         return full[self.rank::self.world_size].tolist()
 
     def __iter__(self) -> Iterator[list[int]]:
         step = self.start_step
-        cached_epoch, perm = -1, None
         while True:
-            epoch, k = divmod(step, self.per_epoch)
-            if epoch != cached_epoch:
-                cached_epoch, perm = epoch, self._permutation(epoch)
-            full = perm[k * self.batch_size:(k + 1) * self.batch_size]
-            yield full[self.rank::self.world_size].tolist()
+            yield self.batch(step)
             step += 1
 
     def __len__(self) -> int:  # infinite stream; DataLoader only needs this for its progress hints

@@ -14,7 +14,7 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from conceptact.policies import make_policy
+from conceptact.policies import load_policy, make_policy
 from conceptact.policies.common.pretrained import atomic_write_bytes
 from conceptact.seeding import set_seed
 from conceptact.training.checkpoint import (
@@ -185,7 +185,7 @@ def _prepare_run_dir(run_dir: Path, cfg: TrainConfig, policy_config, data) -> No
 
 def _restore(run_dir: Path, policy, optimizer, scheduler) -> int:
     path = last_checkpoint(run_dir)
-    saved = make_policy_from_checkpoint(path / POLICY_DIR)
+    saved = load_policy(path / POLICY_DIR)
     policy.load_state_dict(saved.state_dict())
     policy.processor = saved.processor
     state = load_training_state(path)
@@ -195,12 +195,6 @@ def _restore(run_dir: Path, policy, optimizer, scheduler) -> int:
     step = int(state["step"])
     _truncate_metrics(run_dir / METRICS_FILE, step)
     return step
-
-
-def make_policy_from_checkpoint(path: Path):
-    from conceptact.policies import load_policy
-
-    return load_policy(path)
 
 
 def _truncate_metrics(path: Path, step: int) -> None:

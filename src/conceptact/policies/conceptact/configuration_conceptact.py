@@ -5,15 +5,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
-from conceptact.concepts import ConceptSchema
 from conceptact.policies.act.configuration_act import ACTConfig
-from conceptact.policies.common.concept_config import coerce_schema
+from conceptact.policies.common.concept_config import ConceptConfigMixin
 
 ConceptLossKind = Literal["paper", "nll"]
 
 
 @dataclass
-class ConceptACTConfig(ACTConfig):
+class ConceptACTConfig(ConceptConfigMixin, ACTConfig):
     """Paper §3.2 and its Table "ConceptACT"; other fields as ACT."""
 
     type: ClassVar[str] = "conceptact"
@@ -29,19 +28,6 @@ class ConceptACTConfig(ACTConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.concept_schema = coerce_schema(self.concept_schema, type(self).__name__)
+        self._validate_concepts()
         if self.concept_loss not in ("paper", "nll"):
             raise ValueError(f"{type(self).__name__}.concept_loss={self.concept_loss!r}: expected 'paper' or 'nll'")
-        if not 0.0 <= self.label_smoothing < 1.0:
-            raise ValueError(f"{type(self).__name__}.label_smoothing={self.label_smoothing}: expected 0 ≤ ε < 1")
-        if self.concept_weight < 0:
-            raise ValueError(f"{type(self).__name__}.concept_weight={self.concept_weight}: must be ≥ 0")
-
-    @property
-    def schema(self) -> ConceptSchema:
-        return self.concept_schema
-
-    def to_dict(self) -> dict[str, Any]:
-        out = super().to_dict()
-        out["concept_schema"] = self.concept_schema.to_list()
-        return out

@@ -5,13 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from conceptact.concepts import ConceptSchema
 from conceptact.policies.act.configuration_act import ACTConfig
-from conceptact.policies.common.concept_config import coerce_schema
+from conceptact.policies.common.concept_config import ConceptConfigMixin
 
 
 @dataclass
-class ConceptACTHeadsConfig(ACTConfig):
+class ConceptACTHeadsConfig(ConceptConfigMixin, ACTConfig):
     type: ClassVar[str] = "conceptact-heads"
 
     concept_schema: Any = None  # ordered classes with named values, as ConceptACTConfig
@@ -22,17 +21,6 @@ class ConceptACTHeadsConfig(ACTConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.concept_schema = coerce_schema(self.concept_schema, type(self).__name__)
+        self._validate_concepts()
         if self.concept_hidden_dim < 1:
             raise ValueError(f"{type(self).__name__}.concept_hidden_dim={self.concept_hidden_dim}: must be ≥ 1")
-        if not 0.0 <= self.label_smoothing < 1.0:
-            raise ValueError(f"{type(self).__name__}.label_smoothing={self.label_smoothing}: expected 0 ≤ ε < 1")
-
-    @property
-    def schema(self) -> ConceptSchema:
-        return self.concept_schema
-
-    def to_dict(self) -> dict[str, Any]:
-        out = super().to_dict()
-        out["concept_schema"] = self.concept_schema.to_list()
-        return out
