@@ -29,9 +29,7 @@ def write(root: Path, episodes: int, length: int, h: int, w: int, codec: str) ->
         "observation.state": {"dtype": "float32", "shape": [6], "names": None},
         "action": {"dtype": "float32", "shape": [6], "names": None},
     }
-    feats.update(
-        {c: {"dtype": "video", "shape": [h, w, 3], "names": ["height", "width", "channels"]} for c in CAMERAS}
-    )
+    feats.update({c: {"dtype": "video", "shape": [h, w, 3], "names": ["height", "width", "channels"]} for c in CAMERAS})
     rng = np.random.default_rng(0)
     y, x = np.mgrid[0:h, 0:w]
     writer = LeRobotDatasetWriter.create(root, fps=30, features=feats, video_codec=codec)

@@ -39,11 +39,16 @@ def bench_speed(args: argparse.Namespace) -> dict:
         start = time.perf_counter()
         lengths = [run_episode(env, demo, seed=s)["steps"] for s in range(args.demos)]
         demo_rate = args.demos / (time.perf_counter() - start) * 60
-        results[task] = {"env_steps_per_s": round(step_rate, 1), "demos_per_min": round(demo_rate, 1),
-                         "mean_episode_steps": round(float(np.mean(lengths)), 1)}
+        results[task] = {
+            "env_steps_per_s": round(step_rate, 1),
+            "demos_per_min": round(demo_rate, 1),
+            "mean_episode_steps": round(float(np.mean(lengths)), 1),
+        }
         size = f"{args.image_size[0]}x{args.image_size[1]}"
-        print(f"{task:9s} env steps/s (2 cameras {size}): {step_rate:7.1f}   "
-              f"demos/min: {demo_rate:6.1f}   mean episode length: {np.mean(lengths):.0f} steps")
+        print(
+            f"{task:9s} env steps/s (2 cameras {size}): {step_rate:7.1f}   "
+            f"demos/min: {demo_rate:6.1f}   mean episode length: {np.mean(lengths):.0f} steps"
+        )
         env.close()
     return results
 
@@ -60,16 +65,26 @@ def bench_success(args: argparse.Namespace) -> dict:
             scores.append(info["score"])
             lengths.append(info["steps"])
         full = float(np.mean([s == env.task.max_score for s in scores]))
-        table[config.id] = {"split": config.split, "full_score_rate": full,
-                            "mean_score": float(np.mean(scores)), "min_score": int(min(scores)),
-                            "mean_steps": float(np.mean(lengths)), "max_steps": int(max(lengths))}
+        table[config.id] = {
+            "split": config.split,
+            "full_score_rate": full,
+            "mean_score": float(np.mean(scores)),
+            "min_score": int(min(scores)),
+            "mean_steps": float(np.mean(lengths)),
+            "max_steps": int(max(lengths)),
+        }
         flag = "" if full >= 0.98 else "   <-- below 98 %"
-        print(f"{config.id:22s} {config.split:5s} full score {full:6.1%}  mean {np.mean(scores):.2f}  "
-              f"steps {np.mean(lengths):.0f} (max {max(lengths)}){flag}", flush=True)
+        print(
+            f"{config.id:22s} {config.split:5s} full score {full:6.1%}  mean {np.mean(scores):.2f}  "
+            f"steps {np.mean(lengths):.0f} (max {max(lengths)}){flag}",
+            flush=True,
+        )
     rates = [v["full_score_rate"] for v in table.values()]
-    print(f"{args.task}: {len(table)} configurations × {args.episodes} episodes in "
-          f"{time.perf_counter() - start:.0f} s; overall full-score rate {np.mean(rates):.2%}, "
-          f"worst configuration {min(rates):.0%}, configurations below 98 %: {sum(r < 0.98 for r in rates)}")
+    print(
+        f"{args.task}: {len(table)} configurations × {args.episodes} episodes in "
+        f"{time.perf_counter() - start:.0f} s; overall full-score rate {np.mean(rates):.2%}, "
+        f"worst configuration {min(rates):.0%}, configurations below 98 %: {sum(r < 0.98 for r in rates)}"
+    )
     return table
 
 

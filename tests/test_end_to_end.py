@@ -6,23 +6,82 @@ import av
 
 from conceptact.cli.main import main
 from conceptact.data import LeRobotDataset
-from conceptact.experiments.demo import DemoConfig, run_demo
+from conceptact.experiments.demo import DemoConfig, format_table, run_demo
+from conceptact.sim import get_task
+from conceptact.testing import TINY_POLICY
 
-TINY = ["--policy.dim_model=32", "--policy.n_heads=2", "--policy.dim_feedforward=64", "--policy.chunk_size=5",
-        "--policy.n_action_steps=5", "--policy.n_encoder_layers=2", "--policy.n_vae_encoder_layers=1"]
+TINY = [
+    "--policy.dim_model=32",
+    "--policy.n_heads=2",
+    "--policy.dim_feedforward=64",
+    "--policy.chunk_size=5",
+    "--policy.n_action_steps=5",
+    "--policy.n_encoder_layers=2",
+    "--policy.n_vae_encoder_layers=1",
+]
 
 
 def test_collect_train_eval_cli(tmp_path, capsys):
     ds = tmp_path / "ds"
-    assert main(["collect", "--task", "sorting", "--configs", "cube-green-1", "rectangle-blue-3",
-                 "--out", str(ds), "--no-progress", "--video-codec", "h264"]) == 0
+    assert (
+        main(
+            [
+                "collect",
+                "--task",
+                "sorting",
+                "--configs",
+                "cube-green-1",
+                "rectangle-blue-3",
+                "--out",
+                str(ds),
+                "--no-progress",
+                "--video-codec",
+                "h264",
+            ]
+        )
+        == 0
+    )
     assert LeRobotDataset(ds).num_episodes == 2
     run = tmp_path / "run"
-    assert main(["train", "--dataset", str(ds), "--method", "conceptact", "--steps", "3", "--out", str(run),
-                 "--no-progress", "--batch_size=4", "--holdout=0.5", *TINY]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--dataset",
+                str(ds),
+                "--method",
+                "conceptact",
+                "--steps",
+                "3",
+                "--out",
+                str(run),
+                "--no-progress",
+                "--batch_size=4",
+                "--holdout=0.5",
+                *TINY,
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
-    assert main(["eval", "--checkpoint", str(run), "--task", "sorting", "--episodes", "1", "--max-steps", "20",
-                 "--json", "--no-progress"]) == 0  # a run directory resolves to its last checkpoint
+    assert (
+        main(
+            [
+                "eval",
+                "--checkpoint",
+                str(run),
+                "--task",
+                "sorting",
+                "--episodes",
+                "1",
+                "--max-steps",
+                "20",
+                "--json",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )  # a run directory resolves to its last checkpoint
     report = json.loads(capsys.readouterr().out)
     saved = run / "checkpoints" / "0000003" / "pretrained_model" / "eval.json"
     assert json.loads(saved.read_text())["episodes"] == report["episodes"]
@@ -33,21 +92,37 @@ def test_collect_train_eval_cli(tmp_path, capsys):
 
 
 def test_demo_job_writes_its_report(tmp_path):
-    cfg = DemoConfig(out=str(tmp_path / "demo"), configs=("cube-green-2",), episodes_per_config=1, steps=2,
-                     batch_size=4, eval_episodes=1, eval_max_steps=15, progress=False,
-                     policy={"dim_model": 32, "n_heads": 2, "dim_feedforward": 64, "chunk_size": 5,
-                             "n_action_steps": 5, "n_encoder_layers": 2, "n_vae_encoder_layers": 1})
+    cfg = DemoConfig(
+        out=str(tmp_path / "demo"),
+        configs=("cube-green-2",),
+        episodes_per_config=1,
+        steps=2,
+        batch_size=4,
+        eval_episodes=1,
+        train_eval_episodes=2,
+        eval_max_steps=15,
+        progress=False,
+        policy=dict(TINY_POLICY),
+    )
     summary = run_demo(cfg)
     saved = json.loads((tmp_path / "demo" / "report" / "summary.json").read_text())
     assert saved["methods"].keys() == {"act", "conceptact"}
     for method, result in saved["methods"].items():
         assert {"mean_score", "success_rate", "grasp_rate", "episodes"} <= set(result)
         assert result["episodes"] == 1 and 0 <= result["mean_score"] <= 3
+        in_dist = result["train_configs"]  # the same policy on training configurations, for comparison
+        assert in_dist["episodes"] == 2 and {"mean_score", "success_rate", "grasp_rate"} <= set(in_dist)
+        train_eval = json.loads((tmp_path / "demo" / "report" / f"eval_{method}_train_configs.json").read_text())
+        assert {e["config_id"] for e in train_eval["episodes"]} <= {
+            c.id for c in get_task("sorting").configurations_for("train")
+        }
         videos = list((tmp_path / "demo" / "report" / "videos" / method).glob("*.mp4"))
         assert len(videos) == 1
         with av.open(str(videos[0])) as container:
             assert sum(1 for _ in container.decode(video=0)) == 16  # 15 steps + the initial frame
     assert saved["wall_time_s"] == summary["wall_time_s"] > 0
+    table = format_table(summary)
+    assert "held-out configurations" in table and "training configurations" in table
     assert (tmp_path / "demo" / "report" / "training_curves.png").stat().st_size > 10_000
     # A second run reuses the complete dataset instead of collecting again.
     again = run_demo(cfg)

@@ -27,4 +27,4 @@ def camera_name(key: str) -> str:
     prefix = OBS_IMAGES + "."
     if not key.startswith(prefix):
         raise ValueError(f"{key!r} is not an image key (expected {prefix}<camera>)")
-    return key[len(prefix):]
+    return key[len(prefix) :]

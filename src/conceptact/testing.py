@@ -7,9 +7,24 @@ import torch
 from conceptact.concepts import ConceptSchema
 from conceptact.constants import ACTION, ACTION_IS_PAD, CONCEPTS, OBS_STATE, image_key
 
+# The smallest ACT-family policy worth testing: a training step or a rollout step takes milliseconds.
+TINY_POLICY = dict(
+    pretrained_backbone=False,
+    dim_model=32,
+    n_heads=2,
+    dim_feedforward=64,
+    n_encoder_layers=2,
+    n_vae_encoder_layers=1,
+    chunk_size=5,
+    n_action_steps=5,
+    image_size=(64, 64),
+    dropout=0.0,
+)
 
-def synthetic_batch(config, batch_size: int = 2, schema: ConceptSchema | None = None,
-                    generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+
+def synthetic_batch(
+    config, batch_size: int = 2, schema: ConceptSchema | None = None, generator: torch.Generator | None = None
+) -> dict[str, torch.Tensor]:
     """Random observation/action batch shaped for ``config``; concept targets when a schema is given."""
     g = generator or torch.Generator().manual_seed(0)
     H, W = config.image_size

@@ -12,9 +12,7 @@ from conceptact.data import LeRobotDatasetWriter
 
 H, W = 24, 32
 CAMERAS = ("observation.images.scene", "observation.images.wrist")
-SCHEMA = ConceptSchema.from_dict(
-    {"shape": ["cube", "cylinder", "rectangle"], "color": ["red", "green", "blue"]}
-)
+SCHEMA = ConceptSchema.from_dict({"shape": ["cube", "cylinder", "rectangle"], "color": ["red", "green", "blue"]})
 TASKS = ["Pick up the red cube", "Pick up the green cylinder", "Pick up the blue rectangle"]
 
 
@@ -43,9 +41,7 @@ def episode_arrays(ep: int, length: int) -> tuple[np.ndarray, np.ndarray]:
     return rng.normal(size=(length, 6)).astype(np.float32), rng.normal(size=(length, 6)).astype(np.float32)
 
 
-def make_dataset(
-    root: Path, lengths=(6, 8, 5), cameras=CAMERAS, concepts=True, codec="av1", **kwargs
-) -> Path:
+def make_dataset(root: Path, lengths=(6, 8, 5), cameras=CAMERAS, concepts=True, codec="av1", **kwargs) -> Path:
     """Write a v3.0 dataset; episode e uses TASKS[e % 3] and (if ``concepts``) matching concepts."""
     schema = SCHEMA if concepts else None
     w = LeRobotDatasetWriter.create(

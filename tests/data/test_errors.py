@@ -75,9 +75,7 @@ def test_video_shorter_than_parquet(fresh_root):
     v = VideoFileWriter(path, 10, H, W)  # 2 frames fewer than the 19 the data holds
     v.append(np.stack([image(0, t, 0) for t in range(17)]))
     v.close()
-    with pytest.raises(
-        ValueError, match=f"{path}: has 17 frames but the parquet data needs 19; frame counts"
-    ):
+    with pytest.raises(ValueError, match=f"{path}: has 17 frames but the parquet data needs 19; frame counts"):
         LeRobotDataset(fresh_root)
 
 

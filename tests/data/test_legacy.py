@@ -52,8 +52,7 @@ def write_v21(root: Path) -> Path:
     (root / "meta/info.json").write_text(json.dumps(info))
     (root / "meta/episodes.jsonl").write_text(
         "".join(
-            json.dumps({"episode_index": e, "tasks": [TASKS[e]], "length": n}) + "\n"
-            for e, n in enumerate(LENGTHS)
+            json.dumps({"episode_index": e, "tasks": [TASKS[e]], "length": n}) + "\n" for e, n in enumerate(LENGTHS)
         )
     )
     (root / "meta/tasks.jsonl").write_text(

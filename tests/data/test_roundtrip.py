@@ -181,9 +181,7 @@ def test_crash_mid_write_leaves_no_complete_dataset(tmp_path):
 
 
 def test_writer_validates_frames_and_concepts(tmp_path):
-    w = LeRobotDatasetWriter.create(
-        tmp_path / "v", fps=10, features=features(cameras=()), concept_schema=None
-    )
+    w = LeRobotDatasetWriter.create(tmp_path / "v", fps=10, features=features(cameras=()), concept_schema=None)
     with pytest.raises(ValueError, match="missing \\['action'\\]"):
         w.add_frame({"observation.state": np.zeros(6, np.float32)})
     with pytest.raises(ValueError, match="shape \\(5,\\), expected \\(6,\\)"):

@@ -14,14 +14,36 @@ def _decoded_frames(path):
 
 def test_eval_writes_table_json_and_video(checkpoint, tmp_path, capsys):
     videos = tmp_path / "videos"
-    rc = main(["eval", "--checkpoint", str(checkpoint), "--task", "sorting", "--episodes", "1",
-               "--max-steps", "6", "--video", str(videos), "--no-progress"])
+    rc = main(
+        [
+            "eval",
+            "--checkpoint",
+            str(checkpoint),
+            "--task",
+            "sorting",
+            "--episodes",
+            "1",
+            "--max-steps",
+            "6",
+            "--video",
+            str(videos),
+            "--no-progress",
+        ]
+    )
     assert rc == 0
     out = capsys.readouterr().out
     assert "cube-red-1" in out and "mean" in out
     report = json.loads((checkpoint / "eval.json").read_text())
-    for key in ("mean_score", "success_rate", "grasp_rate", "mean_normalized_score", "per_config",
-                "settings", "episodes", "concept_accuracy"):
+    for key in (
+        "mean_score",
+        "success_rate",
+        "grasp_rate",
+        "mean_normalized_score",
+        "per_config",
+        "settings",
+        "episodes",
+        "concept_accuracy",
+    ):
         assert key in report
     (episode,) = report["episodes"]
     assert episode["config_id"] == "cube-red-1" and episode["steps"] == 6 and episode["score"] == 0
@@ -38,8 +60,24 @@ def test_eval_writes_table_json_and_video(checkpoint, tmp_path, capsys):
 
 def test_temporal_ensemble_json_to_stdout(checkpoint, tmp_path, capsys):
     out = tmp_path / "te.json"
-    rc = main(["eval", "--checkpoint", str(checkpoint), "--task", "sorting", "--episodes", "1", "--max-steps", "3",
-               "--temporal-ensemble", "0.01", "--json", "--out", str(out)])
+    rc = main(
+        [
+            "eval",
+            "--checkpoint",
+            str(checkpoint),
+            "--task",
+            "sorting",
+            "--episodes",
+            "1",
+            "--max-steps",
+            "3",
+            "--temporal-ensemble",
+            "0.01",
+            "--json",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     printed = json.loads(capsys.readouterr().out)  # stdout is pure JSON
     assert printed == json.loads(out.read_text())
@@ -48,17 +86,33 @@ def test_temporal_ensemble_json_to_stdout(checkpoint, tmp_path, capsys):
 
 def test_execution_flags_are_exclusive(checkpoint, capsys):
     with pytest.raises(SystemExit) as exc:
-        main(["eval", "--checkpoint", str(checkpoint), "--task", "sorting", "--temporal-ensemble", "0.01",
-              "--n-action-steps", "1"])
+        main(
+            [
+                "eval",
+                "--checkpoint",
+                str(checkpoint),
+                "--task",
+                "sorting",
+                "--temporal-ensemble",
+                "0.01",
+                "--n-action-steps",
+                "1",
+            ]
+        )
     assert exc.value.code == 2
     assert "not allowed with" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("overrides, message", [
-    ({"cameras": ("scene", "top")}, "policy cameras ['scene', 'top'] do not match the 'sorting' env's cameras "
-                                    "['scene', 'wrist']"),
-    ({"state_dim": 7}, "policy state/action size 7/6 does not match the 'sorting' env's 6/6"),
-])
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (
+            {"cameras": ("scene", "top")},
+            "policy cameras ['scene', 'top'] do not match the 'sorting' env's cameras ['scene', 'wrist']",
+        ),
+        ({"state_dim": 7}, "policy state/action size 7/6 does not match the 'sorting' env's 6/6"),
+    ],
+)
 def test_checkpoint_env_mismatch(tmp_path, capsys, overrides, message):
     ckpt = tiny_policy("act", **overrides).save_pretrained(tmp_path / "ckpt")
     rc = main(["eval", "--checkpoint", str(ckpt), "--task", "sorting", "--episodes", "1", "--max-steps", "1"])

@@ -11,8 +11,9 @@ def test_in_memory_policy_round_robin_and_state_restored():
     policy.train()
     config = policy.config
     configs = ["cube-red-1", "rectangle-yellow-3"]
-    result = evaluate_policy(policy, "sorting", episodes=3, seed=7, max_steps=3, configs=configs,
-                             n_action_steps=2, progress=False)
+    result = evaluate_policy(
+        policy, "sorting", episodes=3, seed=7, max_steps=3, configs=configs, n_action_steps=2, progress=False
+    )
     assert policy.training and policy.config is config
     assert [e.config_id for e in result.episodes] == ["cube-red-1", "rectangle-yellow-3", "cube-red-1"]
     assert [e.seed for e in result.episodes] == [7, 8, 9]
@@ -36,8 +37,9 @@ def test_concept_predictions_and_truth():
 def test_invalid_arguments():
     policy = tiny_policy("act")
     with pytest.raises(ValueError, match="either n_action_steps or temporal_ensemble"):
-        evaluate_policy(policy, "sorting", episodes=1, max_steps=1, n_action_steps=1, temporal_ensemble=0.01,
-                        progress=False)
+        evaluate_policy(
+            policy, "sorting", episodes=1, max_steps=1, n_action_steps=1, temporal_ensemble=0.01, progress=False
+        )
     with pytest.raises(ValueError, match="n_action_steps=9 exceeds chunk_size=5"):
         evaluate_policy(policy, "sorting", episodes=1, max_steps=1, n_action_steps=9, progress=False)
     assert policy.config.n_action_steps == 5
@@ -53,3 +55,38 @@ def test_ordering_with_heads_policy():
     schema = get_task("ordering").concept_schema
     assert set(episode.concepts) == set(schema.names)
     assert all(p.true is not None for p in episode.concepts.values())
+
+
+def _closing_error(offset_deg: float):
+    import numpy as np
+
+    from conceptact.evaluation.rollout import ClosingMonitor
+    from conceptact.sim import ScriptedDemonstrator, make_env
+
+    env = make_env("sorting", cameras=(), terminate_on_success=False)
+    try:
+        env.reset(seed=0, options={"config": "cube-green-3"})
+        demo = ScriptedDemonstrator(env, rng=np.random.default_rng(0))
+        demo.reset()
+        monitor = ClosingMonitor(env)
+        while not demo.done and monitor.error_mm is None:
+            action = demo.act() + np.array([offset_deg, 0, 0, 0, 0, 0], dtype=np.float32)
+            monitor.update(action)
+            env.step(action)
+        return monitor.error_mm, monitor.height_mm
+    finally:
+        env.close()
+
+
+def test_closing_error_measures_where_the_hand_closes():
+    error, height = _closing_error(0.0)
+    assert error < 5.0 and abs(height) < 8.0  # the demonstrator closes on the cube's centre (±2 mm jitter)
+    error, _ = _closing_error(6.0)
+    assert error > 15.0  # 6° of shoulder pan at 20 cm reach: ≈ 2 cm off, a pushed cube
+
+
+def test_episode_without_closing_has_no_closing_error():
+    policy = tiny_policy("act")
+    result = evaluate_policy(policy, "sorting", episodes=1, max_steps=2, progress=False)
+    assert result.episodes[0].closing_error_mm is None and result.median_closing_error_mm is None
+    assert result.summary()["median_closing_error_mm"] is None

@@ -51,9 +51,18 @@ def test_tiny_model_overfits_one_batch(method):
     # nothing about correctness. concept_weight=0: random concept labels on this batch would fight the
     # action loss (measured: ConceptACT's L1 held at ≈0.52); concept learning has its own tests.
     torch.manual_seed(0)
-    policy = tiny_policy(method, cameras=("scene",), image_size=(32, 32), chunk_size=1, n_action_steps=1,
-                         lr=1e-3, lr_backbone=1e-3, use_vae=False, pre_norm=True,
-                         **({"concept_weight": 0.0} if method in CONCEPT_METHODS else {}))
+    policy = tiny_policy(
+        method,
+        cameras=("scene",),
+        image_size=(32, 32),
+        chunk_size=1,
+        n_action_steps=1,
+        lr=1e-3,
+        lr_backbone=1e-3,
+        use_vae=False,
+        pre_norm=True,
+        **({"concept_weight": 0.0} if method in CONCEPT_METHODS else {}),
+    )
     batch = synthetic_batch(policy.config, batch_size=4, schema=SCHEMA)
     optimizer = torch.optim.AdamW(policy.get_optim_params(), weight_decay=0.0)
     history = []
@@ -65,9 +74,9 @@ def test_tiny_model_overfits_one_batch(method):
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-    # Measured (seed 0): L1 starts at ≈1.1–1.4; predicting each dimension's batch median gives ≈0.6; every
-    # method passes 0.1 after 51–55 steps. Only a model that uses its inputs gets below 0.1.
-    assert history[0] > 1.0
+    # Measured (seed 0): L1 starts at ≈0.8 (ACT's init: Xavier on the transformer layers only); predicting
+    # each dimension's batch median gives ≈0.6. Only a model that uses its inputs gets below 0.1.
+    assert history[0] > 0.6
     assert history[-1] < 0.1, f"L1 still {history[-1]:.3f} after {len(history)} steps"
 
 

@@ -31,6 +31,7 @@ def test_concept_prediction_is_mean_pooled_attention():
     batch = synthetic_batch(policy.config)
     model = policy.model
     captured = {}
+
     def keep(module, inputs, output):
         captured["attn"] = output[1]  # returns None: a hook's return value would replace the output
 

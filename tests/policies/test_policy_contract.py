@@ -74,8 +74,10 @@ def test_same_seed_same_output(method):
 
 def test_save_load_round_trip(method, tmp_path):
     policy = tiny_policy(method)
-    stats = {"observation.state": {"mean": torch.arange(6.0), "std": torch.full((6,), 2.0)},
-             "action": {"mean": torch.full((6,), -1.0), "std": torch.full((6,), 3.0)}}
+    stats = {
+        "observation.state": {"mean": torch.arange(6.0), "std": torch.full((6,), 2.0)},
+        "action": {"mean": torch.full((6,), -1.0), "std": torch.full((6,), 3.0)},
+    }
     policy = type(policy)(policy.config, stats).eval()
     batch = synthetic_batch(policy.config, schema=SCHEMA)
     expected = policy.predict_chunk(_obs(batch))
@@ -108,7 +110,7 @@ def test_corrupt_weights_fail_clearly(tmp_path):
 
 def test_checkpoint_with_other_architecture_fails(tmp_path):
     tiny_policy("act").save_pretrained(tmp_path / "ckpt")
-    cfg = (tmp_path / "ckpt" / "config.json")
+    cfg = tmp_path / "ckpt" / "config.json"
     cfg.write_text(cfg.read_text().replace('"dim_model": 32', '"dim_model": 64'))
     with pytest.raises(CheckpointError, match="do not match"):
         load_policy(tmp_path / "ckpt")
@@ -133,9 +135,11 @@ def test_bad_input_names_the_key():
 
 def test_uint8_hwc_frames_are_accepted_and_resized():
     policy = tiny_policy("act").eval()
-    obs = {"observation.state": torch.zeros(6),
-           image_key("scene"): torch.randint(0, 255, (96, 128, 3), dtype=torch.uint8),
-           image_key("wrist"): torch.randint(0, 255, (96, 128, 3), dtype=torch.uint8)}
+    obs = {
+        "observation.state": torch.zeros(6),
+        image_key("scene"): torch.randint(0, 255, (96, 128, 3), dtype=torch.uint8),
+        image_key("wrist"): torch.randint(0, 255, (96, 128, 3), dtype=torch.uint8),
+    }
     chunk = policy.predict_chunk(obs)
     assert chunk.shape == (1, 5, 6)
 

@@ -25,9 +25,26 @@ def test_collect_writes_a_dataset_with_concepts(tmp_path, capsys):
     from conceptact.data import LeRobotDataset
 
     out = tmp_path / "sorting_eval"
-    args = ["collect", "--task", "sorting", "--split", "eval", "--configs", "cube-red-2",
-            "rectangle-yellow-5", "--episodes-per-config", "1", "--out", str(out), "--image-size", "48", "64",
-            "--video-codec", "h264", "--no-progress"]
+    args = [
+        "collect",
+        "--task",
+        "sorting",
+        "--split",
+        "eval",
+        "--configs",
+        "cube-red-2",
+        "rectangle-yellow-5",
+        "--episodes-per-config",
+        "1",
+        "--out",
+        str(out),
+        "--image-size",
+        "48",
+        "64",
+        "--video-codec",
+        "h264",
+        "--no-progress",
+    ]
     assert main(args) == 0
     ds = LeRobotDataset(out)
     assert ds.num_episodes == 2
@@ -49,8 +66,7 @@ def test_collect_writes_a_dataset_with_concepts(tmp_path, capsys):
 @pytest.mark.parametrize("suffix", [".png", ".mp4"])
 def test_render(tmp_path, suffix):
     out = tmp_path / f"pic{suffix}"
-    args = ["render", "--task", "sorting", "--config", "cube-green-1", "--out", str(out),
-            "--size", "96", "128"]
+    args = ["render", "--task", "sorting", "--config", "cube-green-1", "--out", str(out), "--size", "96", "128"]
     assert main(args + (["--step", "40"] if suffix == ".png" else [])) == 0
     assert out.stat().st_size > 1000
     if suffix == ".png":

@@ -10,16 +10,28 @@ from conceptact.sim.sorting import target_area
 
 # (shape, color) -> area, written out by hand from SPEC §3 / the paper's equation and prose.
 FORMULA = {
-    ("cube", "red"): "A", ("cube", "green"): "A", ("cube", "yellow"): "B",
-    ("rectangle", "red"): "B", ("rectangle", "blue"): "B", ("rectangle", "green"): "B",
+    ("cube", "red"): "A",
+    ("cube", "green"): "A",
+    ("cube", "yellow"): "B",
+    ("rectangle", "red"): "B",
+    ("rectangle", "blue"): "B",
+    ("rectangle", "green"): "B",
     ("rectangle", "yellow"): "B",
-    ("cylinder", "red"): "B", ("cylinder", "blue"): "A", ("cylinder", "green"): "B",
+    ("cylinder", "red"): "B",
+    ("cylinder", "blue"): "A",
+    ("cylinder", "green"): "B",
 }
 PROSE = {
-    ("cube", "red"): "A", ("cube", "green"): "B", ("cube", "yellow"): "B",
-    ("rectangle", "red"): "A", ("rectangle", "blue"): "A", ("rectangle", "green"): "A",
+    ("cube", "red"): "A",
+    ("cube", "green"): "B",
+    ("cube", "yellow"): "B",
+    ("rectangle", "red"): "A",
+    ("rectangle", "blue"): "A",
+    ("rectangle", "green"): "A",
     ("rectangle", "yellow"): "B",
-    ("cylinder", "red"): "A", ("cylinder", "blue"): "B", ("cylinder", "green"): "B",
+    ("cylinder", "red"): "A",
+    ("cylinder", "blue"): "B",
+    ("cylinder", "green"): "B",
 }
 
 
@@ -48,16 +60,22 @@ def test_sorting_split():
     held = {(c.objects[0]["shape"], c.objects[0]["color"]) for c in task.configurations_for("eval")}
     assert held == {("cube", "red"), ("rectangle", "yellow")}
     assert len(task.configurations_for("eval")) == 10 and len(task.configurations_for("train")) == 40
-    assert task.configuration("cube-red-3").concepts == {"shape": "cube", "color": "red", "location": "3",
-                                                         "target": "A"}
+    assert task.configuration("cube-red-3").concepts == {
+        "shape": "cube",
+        "color": "red",
+        "location": "3",
+        "target": "A",
+    }
     with pytest.raises(KeyError, match="no configuration"):
         task.configuration("cube-purple-9")
 
 
 # --- ordering: an independent brute force over all 10^3 bottom-to-top sequences -----------------------
-TYPES = [("cube", c) for c in ("red", "green", "yellow")] + \
-        [("rectangle", c) for c in ("red", "blue", "green", "yellow")] + \
-        [("cylinder", c) for c in ("red", "blue", "green")]
+TYPES = (
+    [("cube", c) for c in ("red", "green", "yellow")]
+    + [("rectangle", c) for c in ("red", "blue", "green", "yellow")]
+    + [("cylinder", c) for c in ("red", "blue", "green")]
+)
 LEVEL = {"red": 1, "green": 1, "yellow": 2, "blue": 3}
 
 
@@ -118,6 +136,12 @@ def test_ordering_split_and_concepts():
 def test_schemas():
     assert get_task("sorting").concept_schema.sizes == [3, 4, 5, 2]
     assert get_task("ordering").concept_schema.names == [
-        "object_0_shape", "object_1_shape", "object_2_shape",
-        "object_0_color", "object_1_color", "object_2_color", "ordering"]
+        "object_0_shape",
+        "object_1_shape",
+        "object_2_shape",
+        "object_0_color",
+        "object_1_color",
+        "object_2_color",
+        "ordering",
+    ]
     assert get_task("ordering").max_score == 6 and get_task("sorting").max_score == 3

@@ -2,12 +2,12 @@ from pathlib import Path
 
 import pytest
 
+from conceptact.testing import TINY_POLICY as TINY
 from conceptact.training import TrainConfig
 from tests.data.conftest import make_dataset
 
 # Tiny policy: 32×32 images (1×1 feature map per camera), d=32; a step takes tens of milliseconds.
-TINY_POLICY = {"dim_model": 32, "n_heads": 2, "dim_feedforward": 64, "n_encoder_layers": 2,
-               "n_vae_encoder_layers": 1, "chunk_size": 4, "n_action_steps": 4, "image_size": [32, 32]}
+TINY_POLICY = {**TINY, "chunk_size": 4, "n_action_steps": 4, "image_size": [32, 32]}
 
 
 @pytest.fixture(scope="package")
@@ -17,8 +17,19 @@ def dataset(tmp_path_factory) -> Path:
 
 
 def tiny_config(dataset: Path, out: Path, **overrides) -> TrainConfig:
-    values = dict(datasets=[str(dataset)], method="conceptact", preset="cpu", steps=6, batch_size=4, seed=3,
-                  out=str(out), policy=dict(TINY_POLICY), log_every=1, val_every=3, save_every=3,
-                  progress=False)
+    values = dict(
+        datasets=[str(dataset)],
+        method="conceptact",
+        preset="cpu",
+        steps=6,
+        batch_size=4,
+        seed=3,
+        out=str(out),
+        policy=dict(TINY_POLICY),
+        log_every=1,
+        val_every=3,
+        save_every=3,
+        progress=False,
+    )
     values.update(overrides)
     return TrainConfig(**values)

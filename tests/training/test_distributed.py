@@ -16,10 +16,27 @@ def _args(dataset, out):
     policy = [f"--policy.{k}={v}".replace(" ", "") for k, v in TINY_POLICY.items()]
     # No dropout and no VAE noise (the runs draw random numbers in different process layouts); chunk 1 and
     # fully annotated episodes so per-process means average exactly to the global-batch mean.
-    return ["train", "--dataset", str(dataset), "--method", "act", "--steps", "4", "--out", str(out),
-            "--no-progress", "--batch_size=4", "--log_every=1", "--val_every=100", "--save_every=4",
-            "--policy.dropout=0", "--policy.use_vae=false", *policy, "--policy.chunk_size=1",
-            "--policy.n_action_steps=1"]
+    return [
+        "train",
+        "--dataset",
+        str(dataset),
+        "--method",
+        "act",
+        "--steps",
+        "4",
+        "--out",
+        str(out),
+        "--no-progress",
+        "--batch_size=4",
+        "--log_every=1",
+        "--val_every=100",
+        "--save_every=4",
+        *policy,
+        "--policy.dropout=0",
+        "--policy.use_vae=false",
+        "--policy.chunk_size=1",
+        "--policy.n_action_steps=1",
+    ]
 
 
 def _weights(run, steps=4):
@@ -31,10 +48,23 @@ def test_two_process_gloo_matches_one_process(dataset, tmp_path):
     cli = [sys.executable, "-m", "conceptact.cli.main"]
     subprocess.run([*cli, *_args(dataset, tmp_path / "one")], check=True, env=env, timeout=300)
     # Reference for "how far did training move the weights": the same run at learning rate 0.
-    subprocess.run([*cli, *_args(dataset, tmp_path / "still"), "--policy.lr=0", "--policy.lr_backbone=0"],
-                   check=True, env=env, timeout=300)
-    ddp = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
-           "-m", "conceptact.cli.main", *_args(dataset, tmp_path / "two")]
+    subprocess.run(
+        [*cli, *_args(dataset, tmp_path / "still"), "--policy.lr=0", "--policy.lr_backbone=0"],
+        check=True,
+        env=env,
+        timeout=300,
+    )
+    ddp = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--standalone",
+        "--nproc_per_node",
+        "2",
+        "-m",
+        "conceptact.cli.main",
+        *_args(dataset, tmp_path / "two"),
+    ]
     proc = subprocess.run(ddp, env=env, timeout=300, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-3000:]
     one = [r["loss"] for r in read_metrics(tmp_path / "one") if r["split"] == "train"]

@@ -21,8 +21,7 @@ def _weights(run_dir):
 
 def test_resume_is_exact(dataset, tmp_path):
     # Dropout and the VAE's noise make every step depend on the restored RNG state.
-    straight = train(tiny_config(dataset, tmp_path / "a", policy={**tiny_config(dataset, "x").policy,
-                                                                    "dropout": 0.1}))
+    straight = train(tiny_config(dataset, tmp_path / "a", policy={**tiny_config(dataset, "x").policy, "dropout": 0.1}))
     first = tiny_config(dataset, tmp_path / "b", steps=3)
     first.policy["dropout"] = 0.1
     train(first)
@@ -46,8 +45,18 @@ def test_metrics_file_has_the_logged_keys(dataset, tmp_path):
     val_rec = [r for r in records if r["split"] == "val"]
     assert [r["step"] for r in train_rec] == [1, 2, 3, 4, 5, 6]
     assert [r["step"] for r in val_rec] == [3, 6]
-    expected = {"loss", "l1_loss", "kl_loss", "concept_loss", "concept_acc/shape", "concept_acc/color",
-                "lr/main", "lr/backbone", "samples_per_s", "grad_norm"}
+    expected = {
+        "loss",
+        "l1_loss",
+        "kl_loss",
+        "concept_loss",
+        "concept_acc/shape",
+        "concept_acc/color",
+        "lr/main",
+        "lr/backbone",
+        "samples_per_s",
+        "grad_norm",
+    }
     assert expected <= set(train_rec[-1])
     assert {"loss", "l1_loss", "concept_loss"} <= set(val_rec[-1])
     assert "kl_loss" not in val_rec[-1]  # validation runs as deployed: z = 0, no posterior
@@ -93,8 +102,16 @@ def test_existing_run_is_not_overwritten(dataset, tmp_path):
 
 
 def test_overrides():
-    cfg = apply_overrides(TrainConfig(), ["--policy.chunk_size=5", "--batch_size=16", "--train.seed=4",
-                                          "--policy.pretrained_backbone=false", "--policy.cameras=[\"scene\"]"])
+    cfg = apply_overrides(
+        TrainConfig(),
+        [
+            "--policy.chunk_size=5",
+            "--batch_size=16",
+            "--train.seed=4",
+            "--policy.pretrained_backbone=false",
+            '--policy.cameras=["scene"]',
+        ],
+    )
     assert cfg.policy == {"chunk_size": 5, "pretrained_backbone": False, "cameras": ["scene"]}
     assert cfg.batch_size == 16 and cfg.seed == 4
     with pytest.raises(ValueError, match="unknown field 'bach_size'"):
@@ -115,16 +132,98 @@ def test_sampler_is_a_function_of_step():
     assert len(set(batches[0] + batches[1])) == 8  # no repeats within an epoch
 
 
-def test_periodic_simulation_eval_is_logged(tmp_path):
+@pytest.mark.parametrize("method", ["conceptact", "act"])  # plain ACT has no concept schema of its own
+def test_periodic_simulation_eval_is_logged(tmp_path, method):
     from conceptact.cli.main import main
 
     ds = tmp_path / "ds"
-    assert main(["collect", "--task", "sorting", "--configs", "cube-green-1", "--out", str(ds), "--no-progress",
-                 "--video-codec", "h264"]) == 0
-    cfg = tiny_config(ds, tmp_path / "run", steps=2, holdout=0.0, eval_every=2, eval_episodes=2,
-                      eval_max_steps=5, log_every=2, save_every=2)
+    assert (
+        main(
+            [
+                "collect",
+                "--task",
+                "sorting",
+                "--configs",
+                "cube-green-1",
+                "--out",
+                str(ds),
+                "--no-progress",
+                "--video-codec",
+                "h264",
+            ]
+        )
+        == 0
+    )
+    cfg = tiny_config(
+        ds,
+        tmp_path / "run",
+        steps=2,
+        holdout=0.0,
+        eval_every=2,
+        eval_episodes=2,
+        eval_max_steps=5,
+        log_every=2,
+        save_every=2,
+        method=method,
+    )
     train(cfg)
     evals = [r for r in read_metrics(tmp_path / "run") if r["split"] == "eval"]
     assert len(evals) == 1 and evals[0]["step"] == 2
     assert evals[0]["episodes"] == 2 and 0.0 <= evals[0]["mean_score"] <= 3.0
     assert {"success_rate", "grasp_rate", "wall_time_s"} <= set(evals[0])
+    assert evals[0]["train_time_s"] > 0.0  # learning curves plot score against training time
+
+
+def test_learning_rate_schedules():
+    from conceptact.training.trainer import lr_factor
+
+    cosine = TrainConfig(steps=110, warmup_steps=10, lr_schedule="cosine")
+    assert [lr_factor(s, cosine) for s in (0, 4, 9)] == [0.1, 0.5, 1.0]
+    assert lr_factor(10, cosine) == 1.0
+    assert lr_factor(60, cosine) == pytest.approx(0.5)
+    assert lr_factor(110, cosine) == pytest.approx(0.0, abs=1e-12)
+    assert lr_factor(500, cosine) == pytest.approx(0.0, abs=1e-12)  # past the end (longer resume): stays at 0
+    constant = TrainConfig(steps=110, warmup_steps=0)
+    assert {lr_factor(s, constant) for s in (0, 55, 109)} == {1.0}
+    with pytest.raises(ValueError, match="lr_schedule='linear'"):
+        TrainConfig(lr_schedule="linear")
+    with pytest.raises(ValueError, match="precision='fp16'"):
+        TrainConfig(precision="fp16")
+
+
+def test_cosine_schedule_reaches_the_logged_learning_rate(dataset, tmp_path):
+    train(
+        tiny_config(
+            dataset,
+            tmp_path / "run",
+            steps=6,
+            lr_schedule="cosine",
+            warmup_steps=2,
+            policy={**tiny_config(dataset, "x").policy, "lr": 1e-3},
+        )
+    )
+    lrs = [r["lr/main"] for r in read_metrics(tmp_path / "run") if r["split"] == "train"]
+    # Logged after each step's scheduler update: factors 1.0 (end of warm-up), then the cosine from step 2.
+    assert lrs[1] == pytest.approx(1e-3 * 1.0)
+    assert lrs[-1] == pytest.approx(0.0, abs=1e-12) and lrs[3] < lrs[2]
+
+
+def test_bf16_autocast_trains_on_cpu(dataset, tmp_path):
+    result = train(tiny_config(dataset, tmp_path / "run", steps=3, precision="bf16"))
+    losses = [r["loss"] for r in read_metrics(tmp_path / "run") if r["split"] == "train"]
+    assert result.step == 3 and all(torch.isfinite(torch.tensor(losses)))
+    # The saved weights stay fp32: autocast changes the arithmetic, never the stored parameters.
+    assert all(t.dtype == torch.float32 for t in _weights_at(tmp_path / "run", 3).values())
+
+
+def test_training_time_is_logged_and_continues_on_resume(dataset, tmp_path):
+    train(tiny_config(dataset, tmp_path / "run", steps=3))
+    saved, policy_dict = load_run_config(tmp_path / "run")
+    saved.steps = 6
+    train(saved, resume=True, policy_config_dict=policy_dict)
+    times = [r["train_time_s"] for r in read_metrics(tmp_path / "run") if r["split"] == "train"]
+    assert len(times) == 6 and all(b > a for a, b in zip(times, times[1:]))
+
+
+def _weights_at(run_dir, step):
+    return load_policy(run_dir / "checkpoints" / f"{step:07d}" / "pretrained_model").state_dict()

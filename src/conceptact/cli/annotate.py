@@ -41,9 +41,7 @@ def register(subparsers) -> None:
     )
     p.add_argument("dataset", type=Path, help="LeRobot dataset directory")
     src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument(
-        "--file", type=Path, help="CSV (episode_index,<class>...) or JSON {episode: {class: value}}"
-    )
+    src.add_argument("--file", type=Path, help="CSV (episode_index,<class>...) or JSON {episode: {class: value}}")
     src.add_argument("--template", help='pattern over task strings, e.g. "Pick up the {color} {shape}"')
     src.add_argument("--interactive", action="store_true", help="prompt for each unannotated episode")
     p.add_argument("--schema", type=Path, help='JSON schema: {"color": ["red", ...], ...} or a concepts.json')

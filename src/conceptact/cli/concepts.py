@@ -11,9 +11,7 @@ from conceptact.data.reader import LeRobotDataset
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "concepts", help="inspect concept annotations", description=__doc__.splitlines()[0]
-    )
+    p = subparsers.add_parser("concepts", help="inspect concept annotations", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="concepts_command", required=True, metavar="ACTION")
     show = sub.add_parser("show", help="print schema, coverage and per-value counts")
     show.add_argument("dataset", type=Path, help="LeRobot dataset directory")

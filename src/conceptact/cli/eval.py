@@ -15,20 +15,44 @@ from conceptact.sim.tasks import SPLITS, task_names
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("eval", help="evaluate a policy checkpoint in simulation",
-                              description=__doc__.splitlines()[0])
-    p.add_argument("--checkpoint", type=Path, required=True,
-                   help="policy checkpoint directory, a training checkpoint, or a run directory (its last checkpoint)")
+    p = subparsers.add_parser(
+        "eval", help="evaluate a policy checkpoint in simulation", description=__doc__.splitlines()[0]
+    )
+    p.add_argument(
+        "--checkpoint",
+        type=Path,
+        required=True,
+        help="policy checkpoint directory, a training checkpoint, or a run directory (its last checkpoint)",
+    )
     p.add_argument("--task", choices=task_names(), required=True)
-    p.add_argument("--split", choices=(*SPLITS, "all"), default="eval",
-                   help="configurations to cycle through (default: the held-out eval split)")
-    p.add_argument("--episodes", type=int, default=None, metavar="N",
-                   help="episodes in total, round-robin over the configurations (default: one per configuration)")
+    p.add_argument(
+        "--split",
+        choices=(*SPLITS, "all"),
+        default="eval",
+        help="configurations to cycle through (default: the held-out eval split)",
+    )
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        metavar="N",
+        help="episodes in total, round-robin over the configurations (default: one per configuration)",
+    )
     mode = p.add_mutually_exclusive_group()
-    mode.add_argument("--temporal-ensemble", type=float, default=None, metavar="M",
-                      help="query every step and ensemble overlapping chunks with weights exp(-M*i) (ACT: 0.01)")
-    mode.add_argument("--n-action-steps", type=int, default=None, metavar="K",
-                      help="execute K actions of each chunk before querying again (default: the checkpoint's)")
+    mode.add_argument(
+        "--temporal-ensemble",
+        type=float,
+        default=None,
+        metavar="M",
+        help="query every step and ensemble overlapping chunks with weights exp(-M*i) (ACT: 0.01)",
+    )
+    mode.add_argument(
+        "--n-action-steps",
+        type=int,
+        default=None,
+        metavar="K",
+        help="execute K actions of each chunk before querying again (default: the checkpoint's)",
+    )
     p.add_argument("--video", type=Path, default=None, metavar="DIR", help="write one mp4 per episode here")
     p.add_argument("--json", action="store_true", help="print eval.json to stdout instead of the table")
     p.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i")
@@ -36,8 +60,14 @@ def register(subparsers) -> None:
     p.add_argument("--rule", default=None, help="sorting rule variant: formula (default) or prose")
     p.add_argument("--configs", nargs="+", default=None, metavar="ID", help="only these configurations")
     p.add_argument("--max-steps", type=int, default=None, metavar="T", help="override the task's episode length")
-    p.add_argument("--image-size", type=int, nargs=2, default=None, metavar=("H", "W"),
-                   help="camera render size (default: the policy's image_size, so nothing is resized)")
+    p.add_argument(
+        "--image-size",
+        type=int,
+        nargs=2,
+        default=None,
+        metavar=("H", "W"),
+        help="camera render size (default: the policy's image_size, so nothing is resized)",
+    )
     p.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (CUDA when available)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -58,10 +88,18 @@ def run(args) -> int:
     args.checkpoint = resolve_policy_dir(args.checkpoint)
     policy = load_policy(args.checkpoint, map_location=_device(args.device))
     result = evaluate_policy(
-        policy, args.task, split=None if args.split == "all" else args.split, episodes=args.episodes,
-        seed=args.seed, rule=args.rule, video_dir=args.video,
-        image_size=tuple(args.image_size) if args.image_size else None, max_steps=args.max_steps,
-        n_action_steps=args.n_action_steps, temporal_ensemble=args.temporal_ensemble, configs=args.configs,
+        policy,
+        args.task,
+        split=None if args.split == "all" else args.split,
+        episodes=args.episodes,
+        seed=args.seed,
+        rule=args.rule,
+        video_dir=args.video,
+        image_size=tuple(args.image_size) if args.image_size else None,
+        max_steps=args.max_steps,
+        n_action_steps=args.n_action_steps,
+        temporal_ensemble=args.temporal_ensemble,
+        configs=args.configs,
         progress=not args.no_progress and not args.json,
     )
     report = result.to_dict()
@@ -72,8 +110,10 @@ def run(args) -> int:
     if args.json:
         print(text)
         return 0
-    print(f"{result.task} / {result.split}: {result.n_episodes} episodes of {args.checkpoint} "
-          f"({result.wall_time_s:.1f} s)")
+    print(
+        f"{result.task} / {result.split}: {result.n_episodes} episodes of {args.checkpoint} "
+        f"({result.wall_time_s:.1f} s)"
+    )
     print(result.format_table())
     print(f"wrote {out}" + (f" and {result.n_episodes} videos in {args.video}" if args.video else ""))
     return 0

@@ -16,8 +16,9 @@ CAMERA_CHOICES = ("front", "scene", "wrist", "all")
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("render", help="render a task configuration to .png or .mp4",
-                              description=__doc__.splitlines()[0])
+    p = subparsers.add_parser(
+        "render", help="render a task configuration to .png or .mp4", description=__doc__.splitlines()[0]
+    )
     p.add_argument("--task", choices=task_names(), required=True)
     p.add_argument("--config", required=True, help="configuration id (see `conceptact tasks show`)")
     p.add_argument("--out", type=Path, required=True, help="output .png or .mp4")

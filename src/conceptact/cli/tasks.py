@@ -8,8 +8,9 @@ from conceptact.sim.tasks import SPLITS, get_task, task_names
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("tasks", help="inspect the simulated benchmark tasks",
-                              description=__doc__.splitlines()[0])
+    p = subparsers.add_parser(
+        "tasks", help="inspect the simulated benchmark tasks", description=__doc__.splitlines()[0]
+    )
     sub = p.add_subparsers(dest="tasks_command", required=True, metavar="ACTION")
     show = sub.add_parser("show", help="list a task's configurations with split, target and concepts")
     show.add_argument("task", choices=task_names())
@@ -33,8 +34,7 @@ def task_summary(task, split=None) -> dict:
 
 
 def _objects_text(config) -> str:
-    return ", ".join(f"{o['color']} {o['shape']}@{o.get('location') or o.get('zone')}"
-                     for o in config.objects)
+    return ", ".join(f"{o['color']} {o['shape']}@{o.get('location') or o.get('zone')}" for o in config.objects)
 
 
 def run_show(args) -> int:
@@ -45,12 +45,13 @@ def run_show(args) -> int:
         return 0
     configs = task.configurations_for(args.split)
     counts = {s: sum(c.split == s for c in configs) for s in SPLITS}
-    print(f"task {task.name} (rule {task.rule}): {len(configs)} configurations "
-          f"({counts['train']} train, {counts['eval']} eval); score 0-{task.max_score}; "
-          f"{task.max_episode_steps} steps max")
+    print(
+        f"task {task.name} (rule {task.rule}): {len(configs)} configurations "
+        f"({counts['train']} train, {counts['eval']} eval); score 0-{task.max_score}; "
+        f"{task.max_episode_steps} steps max"
+    )
     target_name = "area" if task.name == "sorting" else "order"
     width = max(len(c.id) for c in configs)
     for c in configs:
-        print(f"  {c.id:<{width}}  {c.split:<5}  {target_name} {c.target:<3}  {_objects_text(c)}"
-              f"  | {c.description}")
+        print(f"  {c.id:<{width}}  {c.split:<5}  {target_name} {c.target:<3}  {_objects_text(c)}  | {c.description}")
     return 0

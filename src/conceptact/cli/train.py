@@ -38,9 +38,18 @@ def run(args) -> int:
         cfg, policy_dict = load_run_config(args.config)
     else:
         cfg = TrainConfig()
-    flags = {"datasets": args.dataset, "method": args.method, "preset": args.preset, "steps": args.steps,
-             "out": args.out, "seed": args.seed, "data_fraction": args.data_fraction,
-             "eval_every": args.eval_every, "eval_episodes": args.eval_episodes, "eval_task": args.eval_task}
+    flags = {
+        "datasets": args.dataset,
+        "method": args.method,
+        "preset": args.preset,
+        "steps": args.steps,
+        "out": args.out,
+        "seed": args.seed,
+        "data_fraction": args.data_fraction,
+        "eval_every": args.eval_every,
+        "eval_episodes": args.eval_episodes,
+        "eval_task": args.eval_task,
+    }
     if args.resume and any(v is not None for k, v in flags.items() if k not in ("steps", "datasets")):
         raise ValueError("--resume continues a run as configured; only --steps (and --dataset) may change")
     values = {**cfg.to_dict(), **{k: v for k, v in flags.items() if v is not None}}
@@ -53,6 +62,8 @@ def run(args) -> int:
         raise ValueError("no dataset given: pass --dataset DIR (one or more)")
     result = train(cfg, resume=bool(args.resume), policy_config_dict=policy_dict)
     m = result.last_metrics
-    print(f"trained {cfg.method} for {result.step} steps → {result.checkpoint}  "
-          f"(loss {m.get('loss', float('nan')):.4f}, {result.samples_per_s:.1f} samples/s)")
+    print(
+        f"trained {cfg.method} for {result.step} steps → {result.checkpoint}  "
+        f"(loss {m.get('loss', float('nan')):.4f}, {result.samples_per_s:.1f} samples/s)"
+    )
     return 0

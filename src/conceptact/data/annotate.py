@@ -88,9 +88,7 @@ def read_assignments(path: str | Path) -> Assignments:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as err:
-        raise ValueError(
-            f"{path}: invalid JSON ({err.msg} at line {err.lineno}); expected .csv or .json"
-        ) from None
+        raise ValueError(f"{path}: invalid JSON ({err.msg} at line {err.lineno}); expected .csv or .json") from None
     if isinstance(data, Mapping) and "episodes" in data and "schema" in data:
         data = data["episodes"]  # another dataset's concepts.json
     items = data.items() if isinstance(data, Mapping) else ((r.get("episode_index"), r) for r in data)

@@ -190,9 +190,7 @@ class ConceptAnnotations:
             raise ValueError(f"{where}: expected an object with 'version', 'schema' and 'episodes'")
         version = data.get("version")
         if version != CONCEPTS_VERSION:
-            raise ValueError(
-                f"{where}: concepts version {version!r} is not supported (expected {CONCEPTS_VERSION})"
-            )
+            raise ValueError(f"{where}: concepts version {version!r} is not supported (expected {CONCEPTS_VERSION})")
         try:
             schema = ConceptSchema.from_dict(data["schema"])
             episodes = {int(k): v for k, v in (data.get("episodes") or {}).items()}
@@ -221,9 +219,7 @@ class ConceptAnnotations:
         return path
 
 
-def schema_from_values(
-    assignments: Iterable[Mapping[str, str]], order: list[str] | None = None
-) -> ConceptSchema:
+def schema_from_values(assignments: Iterable[Mapping[str, str]], order: list[str] | None = None) -> ConceptSchema:
     """Infer a schema from observed values (first-seen order), for imports without ``--schema``."""
     classes: dict[str, list[str]] = {name: [] for name in (order or [])}
     for values in assignments:

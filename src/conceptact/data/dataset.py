@@ -55,11 +55,7 @@ class EpisodeFrameDataset(Dataset):
             raise ValueError(f"chunk_size must be >= 1, got {chunk_size!r}")
         self.chunk_size = int(chunk_size)
         self.image_size = tuple(int(s) for s in image_size) if image_size is not None else None
-        if (
-            episodes is not None
-            and len(self.datasets) == 1
-            and all(isinstance(e, (int, np.integer)) for e in episodes)
-        ):
+        if episodes is not None and len(self.datasets) == 1 and all(isinstance(e, (int, np.integer)) for e in episodes):
             episodes = [list(episodes)]  # a flat list is accepted for a single dataset
         self.episodes = self._select(episodes)
         self._check_layout()
@@ -87,8 +83,7 @@ class EpisodeFrameDataset(Dataset):
             return [list(range(ds.num_episodes)) for ds in self.datasets]
         if len(episodes) != len(self.datasets):
             raise ValueError(
-                f"episodes: expected one list (or None) per dataset ({len(self.datasets)}), "
-                f"got {len(episodes)}"
+                f"episodes: expected one list (or None) per dataset ({len(self.datasets)}), got {len(episodes)}"
             )
         out = []
         for ds, eps in zip(self.datasets, episodes, strict=True):
@@ -112,16 +107,13 @@ class EpisodeFrameDataset(Dataset):
                         f"{first.root}'s {first.features[key]['shape']}"
                     )
             if ds.camera_keys != first.camera_keys:
-                raise ValueError(
-                    f"{ds.root}: cameras {ds.camera_keys} differ from {first.root}'s {first.camera_keys}"
-                )
+                raise ValueError(f"{ds.root}: cameras {ds.camera_keys} differ from {first.root}'s {first.camera_keys}")
             if self.image_size is None:
                 shapes = {tuple(ds.features[k]["shape"][:2]) for k in ds.camera_keys}
                 ref = {tuple(first.features[k]["shape"][:2]) for k in first.camera_keys}
                 if shapes != ref:
                     raise ValueError(
-                        f"{ds.root}: image sizes {shapes} differ from {first.root}'s {ref}; "
-                        "pass image_size=(H, W)"
+                        f"{ds.root}: image sizes {shapes} differ from {first.root}'s {ref}; pass image_size=(H, W)"
                     )
 
     def _common_schema(self) -> ConceptSchema | None:
@@ -142,9 +134,7 @@ class EpisodeFrameDataset(Dataset):
             return table
         extra = [n for n in ds.concepts.schema.names if n not in schema.names]
         if extra:
-            raise ValueError(
-                f"{ds.root}: concept class(es) {extra} are not in the given schema {schema.names}"
-            )
+            raise ValueError(f"{ds.root}: concept class(es) {extra} are not in the given schema {schema.names}")
         for ep in ds.concepts.episodes:
             try:
                 table[ep] = schema.encode(ds.concepts.get(ep))

@@ -64,13 +64,9 @@ def validate_features(features: Mapping[str, Mapping]) -> dict[str, dict]:
         if key in DEFAULT_FEATURES:
             continue  # the writer owns these columns
         if "/" in key:
-            raise ValueError(
-                f"feature name {key!r} must not contain '/' (LeRobot uses it in episode columns)"
-            )
+            raise ValueError(f"feature name {key!r} must not contain '/' (LeRobot uses it in episode columns)")
         if not isinstance(ft, Mapping) or "dtype" not in ft or "shape" not in ft:
-            raise ValueError(
-                f"feature {key!r}: expected {{'dtype': ..., 'shape': [...], 'names': ...}}, got {ft!r}"
-            )
+            raise ValueError(f"feature {key!r}: expected {{'dtype': ..., 'shape': [...], 'names': ...}}, got {ft!r}")
         dtype, shape = ft["dtype"], [int(s) for s in ft["shape"]]
         if dtype in VISUAL_DTYPES:
             if dtype == "image":
@@ -80,16 +76,13 @@ def validate_features(features: Mapping[str, Mapping]) -> dict[str, dict]:
             names = list(ft.get("names") or ["height", "width", "channels"])
         elif dtype in NUMERIC_DTYPES:
             if len(shape) != 1:
-                raise ValueError(
-                    f"feature {key!r}: only 1-D numeric features are supported, got shape {shape}"
-                )
+                raise ValueError(f"feature {key!r}: only 1-D numeric features are supported, got shape {shape}")
             names = ft.get("names")
             if names is not None and len(names) != shape[0]:
                 raise ValueError(f"feature {key!r}: {len(names)} names for shape {shape}")
         else:
             raise ValueError(
-                f"feature {key!r}: unsupported dtype {dtype!r}; expected one of "
-                f"{list(NUMERIC_DTYPES + ('video',))}"
+                f"feature {key!r}: unsupported dtype {dtype!r}; expected one of {list(NUMERIC_DTYPES + ('video',))}"
             )
         out[key] = {"dtype": dtype, "shape": shape, "names": names}
         if "info" in ft:
@@ -117,17 +110,11 @@ def column_to_numpy(column: pa.ChunkedArray | pa.Array, ft: Mapping, where: str)
     arr = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
     dtype = np.dtype(ft["dtype"])
     shape = list(ft["shape"])
-    if (
-        pa.types.is_list(arr.type)
-        or pa.types.is_large_list(arr.type)
-        or pa.types.is_fixed_size_list(arr.type)
-    ):
+    if pa.types.is_list(arr.type) or pa.types.is_large_list(arr.type) or pa.types.is_fixed_size_list(arr.type):
         flat = arr.flatten().to_numpy(zero_copy_only=False)
         width = shape[0]
         if flat.size != len(arr) * width:
-            raise ValueError(
-                f"{where}: expected {width} values per row, found {flat.size} in {len(arr)} rows"
-            )
+            raise ValueError(f"{where}: expected {width} values per row, found {flat.size} in {len(arr)} rows")
         return flat.reshape(len(arr), width).astype(dtype, copy=False)
     values = arr.to_numpy(zero_copy_only=False).astype(dtype, copy=False)
     return values if shape == [1] else values.reshape(len(arr), *shape)
@@ -247,9 +234,7 @@ def tasks_table(tasks: list[str]) -> pa.Table:
     pandas is not a dependency here, so the pandas metadata that turns the ``task`` column back into
     the index (which LeRobot's ``tasks.loc[task]`` relies on) is written by hand.
     """
-    table = pa.table(
-        {"task_index": pa.array(range(len(tasks)), pa.int64()), "task": pa.array(tasks, pa.string())}
-    )
+    table = pa.table({"task_index": pa.array(range(len(tasks)), pa.int64()), "task": pa.array(tasks, pa.string())})
     pandas_meta = {
         "index_columns": ["task"],
         "column_indexes": [

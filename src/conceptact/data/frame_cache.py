@@ -87,9 +87,7 @@ class FrameCache:
 
     def _file_for(self, key: tuple, video: Path) -> Path:
         st = Path(video).stat()
-        digest = hashlib.sha1(
-            repr((str(Path(video).resolve()), st.st_size, st.st_mtime_ns) + key[1:]).encode()
-        )
+        digest = hashlib.sha1(repr((str(Path(video).resolve()), st.st_size, st.st_mtime_ns) + key[1:]).encode())
         return self.cache_dir / f"{Path(video).stem}-{digest.hexdigest()[:16]}.npy"
 
     def clear(self) -> None:

@@ -34,9 +34,7 @@ class EpisodeIndex:
     starts: np.ndarray  # (E,) int64 first global row of each episode
     tasks: list[str]  # (E,) the episode's task string (the first, when several)
     data_files: list[Path]  # data files in global row order
-    videos: dict[str, list[tuple[Path, float]]] = field(
-        default_factory=dict
-    )  # key → per episode (file, from_ts)
+    videos: dict[str, list[tuple[Path, float]]] = field(default_factory=dict)  # key → per episode (file, from_ts)
     all_tasks: list[str] = field(default_factory=list)  # by task_index
     episode_files: list[Path] = field(default_factory=list)  # (E,) the data file holding each episode
 
@@ -82,9 +80,7 @@ def _load_v30(root: Path, info: dict) -> EpisodeIndex:
             f"{ep_dir}: episode {int(bad[0])} has length {lengths[bad[0]]} but index range "
             f"{starts[bad[0]]}..{ends[bad[0]]}"
         )
-    pairs = sorted(
-        {(int(c), int(f)) for c, f in zip(meta["data/chunk_index"], meta["data/file_index"], strict=True)}
-    )
+    pairs = sorted({(int(c), int(f)) for c, f in zip(meta["data/chunk_index"], meta["data/file_index"], strict=True)})
     data_files = [root / info["data_path"].format(chunk_index=c, file_index=f) for c, f in pairs]
     idx = EpisodeIndex(lengths, starts, [t[0] if t else "" for t in meta["tasks"]], data_files)
     idx.episode_files = [
@@ -113,16 +109,11 @@ def _load_v30(root: Path, info: dict) -> EpisodeIndex:
         c
         for c in tasks.column_names  # "task" (named index) or "__index_level_0__" (LeRobot 0.4.4)
         if c != "task_index"
-        and (
-            pa.types.is_string(tasks.schema.field(c).type)
-            or pa.types.is_large_string(tasks.schema.field(c).type)
-        )
+        and (pa.types.is_string(tasks.schema.field(c).type) or pa.types.is_large_string(tasks.schema.field(c).type))
     ]
     if not text_cols:
         raise ValueError(f"{tasks_path}: no task string column (expected 'task')")
-    by_index = dict(
-        zip(tasks.column("task_index").to_pylist(), tasks.column(text_cols[0]).to_pylist(), strict=True)
-    )
+    by_index = dict(zip(tasks.column("task_index").to_pylist(), tasks.column(text_cols[0]).to_pylist(), strict=True))
     idx.all_tasks = [by_index[i] for i in sorted(by_index)]
     return idx
 
@@ -196,17 +187,13 @@ class LeRobotDataset:
                     f"{expected_rows.get(path, 0)}; frame counts disagree"
                 )
             for k in keys:
-                parts[k].append(
-                    fmt.column_to_numpy(table.column(k), self.features[k], f"{path} column {k!r}")
-                )
+                parts[k].append(fmt.column_to_numpy(table.column(k), self.features[k], f"{path} column {k!r}"))
         data = {k: np.concatenate(v) if v else np.zeros((0,)) for k, v in parts.items()}
         rows = len(data[EPISODE_INDEX]) if EPISODE_INDEX in data else 0
         expected = int(self.episode_lengths.sum())
         if rows != expected:
             where = self._index.data_files[0].parent if self._index.data_files else self.root / "data"
-            raise ValueError(
-                f"{where}: data files hold {rows} frames but the episode metadata says {expected}"
-            )
+            raise ValueError(f"{where}: data files hold {rows} frames but the episode metadata says {expected}")
         if EPISODE_INDEX in data:
             for ep in range(self.num_episodes):
                 s, n = int(self.episode_starts[ep]), int(self.episode_lengths[ep])
@@ -228,8 +215,7 @@ class LeRobotDataset:
                 have = probe_video(path)["frames"]
                 if have and have < frames:
                     raise VideoError(
-                        f"{path}: has {have} frames but the parquet data needs {frames}; "
-                        "frame counts disagree"
+                        f"{path}: has {have} frames but the parquet data needs {frames}; frame counts disagree"
                     )
                 # The header (moov, at the front) survives truncation; decoding the last needed frame
                 # proves the packets behind it are there too. One seek, at most a GOP (2 frames).
@@ -280,9 +266,7 @@ class LeRobotDataset:
         if self._stats is None:
             stats = load_stats(self.root)
             missing = [
-                k
-                for k in list(fmt.numeric_keys(self.features)) + self.camera_keys
-                if stats is None or k not in stats
+                k for k in list(fmt.numeric_keys(self.features)) + self.camera_keys if stats is None or k not in stats
             ]
             if missing:
                 stats = {**(stats or {}), **self.compute_stats(missing)}
@@ -293,9 +277,7 @@ class LeRobotDataset:
         keys = keys if keys is not None else fmt.numeric_keys(self.features) + self.camera_keys
         out: Stats = {k: array_stats(self.data[k]) for k in keys if k in self.data}
         for key in (k for k in keys if k in self.camera_keys):
-            out[key] = aggregate(
-                [{key: image_stats(self.frames(ep, key))} for ep in range(self.num_episodes)]
-            )[key]
+            out[key] = aggregate([{key: image_stats(self.frames(ep, key))} for ep in range(self.num_episodes)])[key]
         return out
 
     def __repr__(self) -> str:

@@ -44,9 +44,7 @@ class VideoFileWriter:
         try:
             av.codec.Codec(encoder, "w")
         except av.codec.codec.UnknownCodecError:
-            raise ValueError(
-                f"PyAV {av.__version__} has no {encoder!r} encoder for codec {codec!r}"
-            ) from None
+            raise ValueError(f"PyAV {av.__version__} has no {encoder!r} encoder for codec {codec!r}") from None
         os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints a banner per stream otherwise
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -90,9 +88,7 @@ class VideoFileWriter:
         muxed frame (or a 1:100 compression guess before the first packet).
         """
         pending = self.num_frames - self._muxed_packets
-        per_frame = (
-            self.size_bytes / self._muxed_packets if self._muxed_packets else self.height * self.width * 0.03
-        )
+        per_frame = self.size_bytes / self._muxed_packets if self._muxed_packets else self.height * self.width * 0.03
         return self.size_bytes + pending * per_frame
 
     def close(self) -> None:
@@ -112,9 +108,7 @@ def probe_video(path: Path) -> dict:
             if not container.streams.video:
                 raise VideoError(f"{path}: has no video stream")
             st = container.streams.video[0]
-            duration = (
-                float(st.duration * st.time_base) if st.duration else float(container.duration or 0) / 1e6
-            )
+            duration = float(st.duration * st.time_base) if st.duration else float(container.duration or 0) / 1e6
             return {
                 "frames": int(st.frames),
                 "duration": duration,

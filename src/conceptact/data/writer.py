@@ -98,9 +98,7 @@ class LeRobotDatasetWriter:
         from conceptact.data.video import ENCODERS
 
         if video_codec not in ENCODERS:
-            raise ValueError(
-                f"video_codec {video_codec!r} is not supported; expected one of {list(ENCODERS)}"
-            )
+            raise ValueError(f"video_codec {video_codec!r} is not supported; expected one of {list(ENCODERS)}")
         info = fmt.create_info(
             int(fps),
             fmt.validate_features(features),
@@ -138,9 +136,7 @@ class LeRobotDatasetWriter:
                 raise ValueError(f"feature {key!r}: image shape {arr.shape}, expected {shape} (H, W, C)")
             if arr.dtype != np.uint8:
                 if not np.issubdtype(arr.dtype, np.floating) or arr.min() < 0 or arr.max() > 1:
-                    raise ValueError(
-                        f"feature {key!r}: images must be uint8 or float in [0, 1], got {arr.dtype}"
-                    )
+                    raise ValueError(f"feature {key!r}: images must be uint8 or float in [0, 1], got {arr.dtype}")
                 arr = np.round(arr * 255).astype(np.uint8)
             return np.ascontiguousarray(arr)
         if arr.shape != shape and not (shape == (1,) and arr.shape == ()):
@@ -159,9 +155,7 @@ class LeRobotDatasetWriter:
         return len(self._episodes)
 
     # --- episodes ---------------------------------------------------------------------------------
-    def save_episode(
-        self, task: str | None = None, concepts: Mapping[str, str | int | None] | None = None
-    ) -> int:
+    def save_episode(self, task: str | None = None, concepts: Mapping[str, str | int | None] | None = None) -> int:
         """Write the buffered frames as the next episode; returns its index. Validates before writing."""
         self._check_open()
         length = len(self._buffer[self.user_keys[0]]) if self.user_keys else 0
@@ -176,9 +170,7 @@ class LeRobotDatasetWriter:
         ep = len(self._episodes)
         if concepts is not None:
             if self.concepts is None:
-                raise ValueError(
-                    "save_episode: concepts given but the writer was created without concept_schema"
-                )
+                raise ValueError("save_episode: concepts given but the writer was created without concept_schema")
             self.concepts.validated(concepts)  # raises on unknown class/value before any write
         columns = {k: np.stack(v) for k, v in self._buffer.items()}
         task_index = self._tasks.setdefault(task, len(self._tasks))
@@ -195,10 +187,7 @@ class LeRobotDatasetWriter:
         for key in self.video_keys:
             row.update(self._write_video(key, columns[key]))
         row.update({"meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0})
-        stats = {
-            k: image_stats(columns[k]) if k in self.video_keys else array_stats(columns[k])
-            for k in self.features
-        }
+        stats = {k: image_stats(columns[k]) if k in self.video_keys else array_stats(columns[k]) for k in self.features}
         for key, s in stats.items():
             for name, value in s.items():
                 row[f"stats/{key}/{name}"] = np.asarray(value).tolist()
@@ -288,9 +277,7 @@ class LeRobotDatasetWriter:
         old = None
         if self.root.exists():
             if not self.overwrite:
-                raise FileExistsError(
-                    f"{self.root}: appeared while writing; the new dataset is kept in {self.staging}"
-                )
+                raise FileExistsError(f"{self.root}: appeared while writing; the new dataset is kept in {self.staging}")
             old = self.root.parent / f".{self.root.name}.old-{uuid.uuid4().hex[:8]}"
             os.replace(self.root, old)
         os.replace(self.staging, self.root)

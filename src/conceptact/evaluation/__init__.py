@@ -10,5 +10,12 @@ Usage::
 from conceptact.evaluation.results import ConceptPrediction, EpisodeResult, EvalResult
 from conceptact.evaluation.rollout import check_compatible, concept_predictions, evaluate_policy, run_episode
 
-__all__ = ["ConceptPrediction", "EpisodeResult", "EvalResult", "check_compatible", "concept_predictions",
-           "evaluate_policy", "run_episode"]
+__all__ = [
+    "ConceptPrediction",
+    "EpisodeResult",
+    "EvalResult",
+    "check_compatible",
+    "concept_predictions",
+    "evaluate_policy",
+    "run_episode",
+]

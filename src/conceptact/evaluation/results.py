@@ -8,6 +8,12 @@ summary all read the same numbers. Definitions:
   (the physics flag the scoring itself reads). For sorting this is exactly score ≥ 1; for ordering, whose
   score only counts stacked objects, it separates "never picked anything up" from "picked up but misplaced".
 - ``normalized_score``: score / max_score, in [0, 1] (what the rliable statistics consume, SPEC §5).
+- ``closing_error_mm``: horizontal distance from the grasp site (between the fingertips) to the nearest
+  object's centre at the first step the gripper is commanded to close (below half of its opening), or
+  ``None`` if it never closes. The scripted demonstrations close within a few mm; a policy that closes
+  > 15 mm off pushes the 3 cm object aside (issue 8), so this says *why* an episode missed its grasp.
+  ``closing_height_mm`` is the grasp site's height above that object's centre at the same step (closing
+  too early, still above the object, is the other way to miss).
 """
 
 from __future__ import annotations
@@ -42,6 +48,8 @@ class EpisodeResult:
     grasped: bool
     concepts: dict[str, ConceptPrediction] = field(default_factory=dict)  # empty for plain ACT
     video: str | None = None
+    closing_error_mm: float | None = None
+    closing_height_mm: float | None = None
 
     @property
     def normalized_score(self) -> float:
@@ -90,14 +98,27 @@ class EvalResult:
     def grasp_rate(self) -> float:
         return _mean([float(e.grasped) for e in self.episodes])
 
+    @property
+    def median_closing_error_mm(self) -> float | None:
+        return _median([e.closing_error_mm for e in self.episodes if e.closing_error_mm is not None])
+
+    @property
+    def median_closing_height_mm(self) -> float | None:
+        return _median([e.closing_height_mm for e in self.episodes if e.closing_height_mm is not None])
+
     def per_config(self) -> dict[str, dict[str, float]]:
         """{config id: {episodes, mean_score, success_rate}} in first-seen order."""
         groups: dict[str, list[EpisodeResult]] = {}
         for e in self.episodes:
             groups.setdefault(e.config_id, []).append(e)
-        return {cid: {"episodes": len(es), "mean_score": _mean([e.score for e in es]),
-                      "success_rate": _mean([float(e.success) for e in es])}
-                for cid, es in groups.items()}
+        return {
+            cid: {
+                "episodes": len(es),
+                "mean_score": _mean([e.score for e in es]),
+                "success_rate": _mean([float(e.success) for e in es]),
+            }
+            for cid, es in groups.items()
+        }
 
     def concept_accuracy(self) -> dict[str, float]:
         """Per class: fraction of episodes whose final argmax matched the configuration (known classes only)."""
@@ -110,9 +131,16 @@ class EvalResult:
 
     def summary(self) -> dict[str, Any]:
         """The headline numbers (what ``make demo`` and periodic training evaluation record)."""
-        return {"mean_score": self.mean_score, "max_score": self.max_score,
-                "mean_normalized_score": self.mean_normalized_score, "success_rate": self.success_rate,
-                "grasp_rate": self.grasp_rate, "episodes": self.n_episodes}
+        return {
+            "mean_score": self.mean_score,
+            "max_score": self.max_score,
+            "mean_normalized_score": self.mean_normalized_score,
+            "success_rate": self.success_rate,
+            "grasp_rate": self.grasp_rate,
+            "episodes": self.n_episodes,
+            "median_closing_error_mm": self.median_closing_error_mm,
+            "median_closing_height_mm": self.median_closing_height_mm,
+        }
 
     def to_dict(self) -> dict[str, Any]:
         """``eval.json``: headline numbers, per-configuration means, settings, then every episode."""
@@ -133,14 +161,17 @@ class EvalResult:
         """Per-configuration scores and the overall mean, as a fixed-width text table."""
         rows = self.per_config()
         width = max([len("configuration"), *(len(c) for c in rows)])
-        lines = [f"{'configuration':<{width}}  episodes  mean score  success",
-                 "-" * (width + 31)]
+        lines = [f"{'configuration':<{width}}  episodes  mean score  success", "-" * (width + 31)]
         for cid, r in rows.items():
-            lines.append(f"{cid:<{width}}  {r['episodes']:>8d}  {r['mean_score']:>5.2f} / {self.max_score:<2d} "
-                         f"{r['success_rate']:>7.0%}")
+            lines.append(
+                f"{cid:<{width}}  {r['episodes']:>8d}  {r['mean_score']:>5.2f} / {self.max_score:<2d} "
+                f"{r['success_rate']:>7.0%}"
+            )
         lines.append("-" * (width + 31))
-        lines.append(f"{'mean':<{width}}  {self.n_episodes:>8d}  {self.mean_score:>5.2f} / {self.max_score:<2d} "
-                     f"{self.success_rate:>7.0%}")
+        lines.append(
+            f"{'mean':<{width}}  {self.n_episodes:>8d}  {self.mean_score:>5.2f} / {self.max_score:<2d} "
+            f"{self.success_rate:>7.0%}"
+        )
         lines.append(f"grasp rate {self.grasp_rate:.0%}, normalised score {self.mean_normalized_score:.3f}")
         acc = self.concept_accuracy()
         if acc:
@@ -150,3 +181,11 @@ class EvalResult:
 
 def _mean(values: list[float]) -> float:
     return float(sum(values) / len(values)) if values else 0.0
+
+
+def _median(values: list[float]) -> float | None:
+    if not values:
+        return None
+    values = sorted(values)
+    mid = len(values) // 2
+    return values[mid] if len(values) % 2 else 0.5 * (values[mid - 1] + values[mid])

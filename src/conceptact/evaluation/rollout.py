@@ -22,12 +22,22 @@ from conceptact.evaluation.results import ConceptPrediction, EpisodeResult, Eval
 from conceptact.sim.tasks import Configuration, Task, get_task
 
 
-def evaluate_policy(policy, task: str | Task, split: str | None = "eval", episodes: int | None = None,
-                    seed: int = 0, rule: str | None = None, video_dir: str | Path | None = None,
-                    image_size: tuple[int, int] | None = None, max_steps: int | None = None,
-                    n_action_steps: int | None = None, temporal_ensemble: float | None = None,
-                    configs: Sequence[str] | None = None, progress: bool = True,
-                    video_episodes: int | None = None) -> EvalResult:
+def evaluate_policy(
+    policy,
+    task: str | Task,
+    split: str | None = "eval",
+    episodes: int | None = None,
+    seed: int = 0,
+    rule: str | None = None,
+    video_dir: str | Path | None = None,
+    image_size: tuple[int, int] | None = None,
+    max_steps: int | None = None,
+    n_action_steps: int | None = None,
+    temporal_ensemble: float | None = None,
+    configs: Sequence[str] | None = None,
+    progress: bool = True,
+    video_episodes: int | None = None,
+) -> EvalResult:
     """Roll ``policy`` out and score it; see the module docstring.
 
     ``episodes=None`` runs one episode per configuration of ``split``; ``N`` runs N episodes round-robin.
@@ -43,9 +53,17 @@ def evaluate_policy(policy, task: str | Task, split: str | None = "eval", episod
         raise ValueError(f"episodes must be ≥ 1, got {episodes}")
     image_size = tuple(image_size or policy.config.image_size)
     env = _make_env(policy, task, image_size, max_steps)
-    settings = {"task": task.name, "rule": task.rule, "split": split or "all", "episodes": n, "seed": seed,
-                "max_steps": env.max_episode_steps, "image_size": list(image_size),
-                "configs": [c.id for c in chosen], "video_dir": None if video_dir is None else str(video_dir)}
+    settings = {
+        "task": task.name,
+        "rule": task.rule,
+        "split": split or "all",
+        "episodes": n,
+        "seed": seed,
+        "max_steps": env.max_episode_steps,
+        "image_size": list(image_size),
+        "configs": [c.id for c in chosen],
+        "video_dir": None if video_dir is None else str(video_dir),
+    }
     start = time.perf_counter()
     results: list[EpisodeResult] = []
     try:
@@ -64,8 +82,13 @@ def evaluate_policy(policy, task: str | Task, split: str | None = "eval", episod
                 bar.close()
     finally:
         env.close()
-    return EvalResult(task=task.name, split=split or "all", settings=settings, episodes=results,
-                      wall_time_s=time.perf_counter() - start)
+    return EvalResult(
+        task=task.name,
+        split=split or "all",
+        settings=settings,
+        episodes=results,
+        wall_time_s=time.perf_counter() - start,
+    )
 
 
 def run_episode(policy, env, config: Configuration, seed: int, episode: int = 0, video=None) -> EpisodeResult:
@@ -73,13 +96,15 @@ def run_episode(policy, env, config: Configuration, seed: int, episode: int = 0,
     obs, info = env.reset(seed=seed, options={"config": config.id})
     policy.reset()
     truth = dict(info["concepts"])
-    steps, done, video_path = 0, False, None
+    steps, done, video_path, closing = 0, False, None, ClosingMonitor(env)
     try:
         while not done:
             action = policy.select_action(obs)  # (A,)
             if video is not None:
                 video.add(obs, steps, info["score"], info["max_score"], _overlay(policy, truth))
-            obs, _, terminated, truncated, info = env.step(action.detach().cpu().numpy())
+            action = action.detach().cpu().numpy()
+            closing.update(action)
+            obs, _, terminated, truncated, info = env.step(action)
             steps += 1
             done = terminated or truncated
         if video is not None:  # the final state too: frames = steps + 1
@@ -90,11 +115,45 @@ def run_episode(policy, env, config: Configuration, seed: int, episode: int = 0,
             video.abort()
         raise
     return EpisodeResult(
-        episode=episode, config_id=config.id, seed=seed, score=int(info["score"]),
-        max_score=int(info["max_score"]), steps=steps, success=bool(info["is_success"]),
+        episode=episode,
+        config_id=config.id,
+        seed=seed,
+        score=int(info["score"]),
+        max_score=int(info["max_score"]),
+        steps=steps,
+        success=bool(info["is_success"]),
         grasped=any(o.grasped for o in env.scene.object_states()),
-        concepts=concept_predictions(policy, truth), video=video_path,
+        concepts=concept_predictions(policy, truth),
+        video=video_path,
+        closing_error_mm=closing.error_mm,
+        closing_height_mm=closing.height_mm,
     )
+
+
+class ClosingMonitor:
+    """Records where the hand is when the gripper is first commanded to close (``closing_error_mm``)."""
+
+    def __init__(self, env):
+        from conceptact.sim.demonstrator import OPEN
+
+        self.scene = env.scene
+        self.threshold = 0.5 * OPEN  # half of the demonstrations' opening (the start pose is below it)
+        self.error_mm: float | None = None
+        self.height_mm: float | None = None  # grasp site above that object's centre
+        self._was_open = False
+
+    def update(self, action: np.ndarray) -> None:
+        if self.error_mm is not None:
+            return
+        gripper = float(action[5])
+        if gripper >= self.threshold:
+            self._was_open = True
+        elif self._was_open:
+            site = self.scene.data.site_xpos[self.scene.grasp_site]
+            centres = [self.scene.object_pose(i)[0] for i in range(len(self.scene.active))]
+            nearest = min(centres, key=lambda c: float(np.linalg.norm(site[:2] - c[:2])))
+            self.error_mm = 1000.0 * float(np.linalg.norm(site[:2] - nearest[:2]))
+            self.height_mm = 1000.0 * float(site[2] - nearest[2])
 
 
 def concept_predictions(policy, truth: dict[str, str] | None = None) -> dict[str, ConceptPrediction]:
@@ -110,8 +169,12 @@ def concept_predictions(policy, truth: dict[str, str] | None = None) -> dict[str
         probs = last[cls.name].detach().float().cpu().reshape(-1)  # (C,) from (1, C)
         k = int(probs.argmax())
         true = (truth or {}).get(cls.name)
-        out[cls.name] = ConceptPrediction(probs=[float(p) for p in probs], value=cls.values[k],
-                                          confidence=float(probs[k]), true=true if true in cls.values else None)
+        out[cls.name] = ConceptPrediction(
+            probs=[float(p) for p in probs],
+            value=cls.values[k],
+            confidence=float(probs[k]),
+            true=true if true in cls.values else None,
+        )
     return out
 
 
@@ -122,8 +185,9 @@ def _configurations(task: Task, split: str | None, configs: Sequence[str] | None
         wanted = {task.configuration(c).id for c in configs}  # KeyError names an unknown id
         chosen = [c for c in chosen if c.id in wanted]
     if not chosen:
-        raise ValueError(f"task {task.name!r}: no configurations in split {split!r}"
-                         + (f" among {list(configs)}" if configs else ""))
+        raise ValueError(
+            f"task {task.name!r}: no configurations in split {split!r}" + (f" among {list(configs)}" if configs else "")
+        )
     return chosen
 
 
@@ -133,8 +197,10 @@ def check_compatible(policy, env) -> None:
     state_dim = env.observation_space[OBS_STATE].shape[0]
     action_dim = env.action_space.shape[0]
     if cfg.state_dim != state_dim or cfg.action_dim != action_dim:
-        raise ValueError(f"policy state/action size {cfg.state_dim}/{cfg.action_dim} does not match the "
-                         f"{env.task.name!r} env's {state_dim}/{action_dim} (SO-100 joints)")
+        raise ValueError(
+            f"policy state/action size {cfg.state_dim}/{cfg.action_dim} does not match the "
+            f"{env.task.name!r} env's {state_dim}/{action_dim} (SO-100 joints)"
+        )
 
 
 def _make_env(policy, task: Task, image_size: tuple[int, int], max_steps: int | None):
@@ -143,8 +209,10 @@ def _make_env(policy, task: Task, image_size: tuple[int, int], max_steps: int | 
     cameras = tuple(policy.config.cameras)
     missing = [c for c in cameras if c not in CAMERAS]
     if missing:
-        raise ValueError(f"policy cameras {list(cameras)} do not match the {task.name!r} env's cameras "
-                         f"{list(CAMERAS)} (missing: {missing})")
+        raise ValueError(
+            f"policy cameras {list(cameras)} do not match the {task.name!r} env's cameras "
+            f"{list(CAMERAS)} (missing: {missing})"
+        )
     env = make_env(task, image_size=image_size, cameras=cameras, max_episode_steps=max_steps)
     try:
         check_compatible(policy, env)
@@ -158,8 +226,10 @@ def _make_env(policy, task: Task, image_size: tuple[int, int], max_steps: int | 
 def _execution(policy, n_action_steps: int | None, temporal_ensemble: float | None):
     """Temporarily switch chunk execution; restore config, train/eval mode and a fresh queue afterwards."""
     if n_action_steps is not None and temporal_ensemble is not None:
-        raise ValueError("choose either n_action_steps or temporal_ensemble, not both "
-                         "(temporal ensembling queries the policy every step)")
+        raise ValueError(
+            "choose either n_action_steps or temporal_ensemble, not both "
+            "(temporal ensembling queries the policy every step)"
+        )
     original, was_training = policy.config, policy.training
     changes = {}
     if temporal_ensemble is not None:
@@ -180,9 +250,13 @@ def _execution(policy, n_action_steps: int | None, temporal_ensemble: float | No
 
 def _execution_settings(policy) -> dict:
     cfg = policy.config
-    return {"method": getattr(policy, "name", type(policy).__name__), "chunk_size": cfg.chunk_size,
-            "n_action_steps": cfg.n_action_steps, "temporal_ensemble_coeff": cfg.temporal_ensemble_coeff,
-            "cameras": list(cfg.cameras)}
+    return {
+        "method": getattr(policy, "name", type(policy).__name__),
+        "chunk_size": cfg.chunk_size,
+        "n_action_steps": cfg.n_action_steps,
+        "temporal_ensemble_coeff": cfg.temporal_ensemble_coeff,
+        "cameras": list(cfg.cameras),
+    }
 
 
 def _video(video_dir, i: int, config: Configuration, env, policy, image_size):
@@ -191,10 +265,14 @@ def _video(video_dir, i: int, config: Configuration, env, policy, image_size):
     from conceptact.evaluation.video import EpisodeVideo
 
     schema = getattr(policy.config, "schema", None)
-    return EpisodeVideo(Path(video_dir) / f"episode_{i:03d}_{config.id}.mp4", fps=env.metadata["render_fps"],
-                        cameras=policy.config.cameras, image_size=image_size,
-                        concept_names=schema.names if schema is not None else (),
-                        title=f"{env.task.name} {config.id}")
+    return EpisodeVideo(
+        Path(video_dir) / f"episode_{i:03d}_{config.id}.mp4",
+        fps=env.metadata["render_fps"],
+        cameras=policy.config.cameras,
+        image_size=image_size,
+        concept_names=schema.names if schema is not None else (),
+        title=f"{env.task.name} {config.id}",
+    )
 
 
 def _overlay(policy, truth: dict[str, str]) -> dict[str, tuple[str, float, str | None]]:

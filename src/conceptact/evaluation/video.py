@@ -35,8 +35,16 @@ class EpisodeVideo:
     ``concept_names`` fixes the panel layout up front (a video's frame size cannot change midway).
     """
 
-    def __init__(self, path: str | Path, fps: int, cameras: Sequence[str], image_size: tuple[int, int],
-                 concept_names: Sequence[str] = (), scale: int = 3, title: str = ""):
+    def __init__(
+        self,
+        path: str | Path,
+        fps: int,
+        cameras: Sequence[str],
+        image_size: tuple[int, int],
+        concept_names: Sequence[str] = (),
+        scale: int = 3,
+        title: str = "",
+    ):
         self.path = Path(path)
         self.fps = int(fps)
         self.cameras = tuple(cameras)
@@ -70,11 +78,18 @@ class EpisodeVideo:
         cols = max(1, int(self.width // widest))
         return cols, self.width // cols
 
-    def add(self, observation: Mapping[str, np.ndarray], step: int, score: int, max_score: int,
-            concepts: Mapping[str, tuple[str, float, str | None]] | None = None) -> None:
+    def add(
+        self,
+        observation: Mapping[str, np.ndarray],
+        step: int,
+        score: int,
+        max_score: int,
+        concepts: Mapping[str, tuple[str, float, str | None]] | None = None,
+    ) -> None:
         """One frame: ``concepts`` maps class → (predicted value, probability, true value or None)."""
-        frame = av.VideoFrame.from_ndarray(self._compose(observation, step, score, max_score, concepts or {}),
-                                           format="rgb24")
+        frame = av.VideoFrame.from_ndarray(
+            self._compose(observation, step, score, max_score, concepts or {}), format="rgb24"
+        )
         frame.pts, frame.time_base = self.frames, Fraction(1, self.fps)
         self._mux(self._stream.encode(frame))
         self.frames += 1

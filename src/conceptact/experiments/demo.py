@@ -5,8 +5,11 @@ Everything lands in one output folder (default ``demo_output/``)::
 
     dataset/                 LeRobot v3.0 sorting demonstrations with concepts (reused when complete)
     runs/<method>/           training runs (config, metrics.jsonl, TensorBoard, checkpoints)
-    report/summary.json      {"methods": {m: {mean_score, success_rate, grasp_rate, episodes}}, "wall_time_s"}
-    report/training_curves.png, report/videos/<method>/…mp4, report/eval_<method>.json
+    report/summary.json      {"methods": {m: {mean_score, success_rate, grasp_rate, episodes,
+                                                  "train_configs": {the same on training configurations}}},
+                              "wall_time_s", "config"}
+    report/training_curves.png, report/videos/<method>/…mp4,
+    report/eval_<method>.json (held-out), report/eval_<method>_train_configs.json
 """
 
 from __future__ import annotations
@@ -28,7 +31,8 @@ class DemoConfig:
     steps: int = 1200  # per method: 1400 took 30.1 min in all on 2 cores; 1200 keeps it under 30 (README)
     batch_size: int = 8
     methods: tuple[str, ...] = ("act", "conceptact")
-    eval_episodes: int | None = None  # None: one episode per held-out configuration (10 for sorting)
+    eval_episodes: int | None = 20  # held-out episodes, round-robin (sorting: 10 configurations × 2); None: 1 each
+    train_eval_episodes: int = 20  # in-distribution comparison: training configurations spread over the split
     video_episodes: int = 1  # rollout videos kept per method
     seed: int = 0
     configs: tuple[str, ...] | None = None  # training configurations to collect (None: the whole train split)
@@ -53,17 +57,16 @@ def run_demo(cfg: DemoConfig) -> dict:
     from conceptact.experiments.plots import plot_training_curves
 
     plot_training_curves(curves, report / "training_curves.png")
-    summary = {"methods": results, "wall_time_s": round(time.perf_counter() - start, 1),
-               "config": asdict(cfg)}
+    summary = {"methods": results, "wall_time_s": round(time.perf_counter() - start, 1), "config": asdict(cfg)}
     atomic_write_bytes(report / "summary.json", json.dumps(summary, indent=2).encode())
     return summary
 
 
 def collect_dataset(cfg: DemoConfig, path: Path) -> Path:
     """Collect once; a complete dataset from an earlier demo run is reused (collection is deterministic)."""
-    from conceptact.cli.main import main as cli
     from conceptact.data import LeRobotDataset
     from conceptact.sim import get_task
+    from conceptact.sim.collect import collect_demonstrations
 
     configs = list(cfg.configs or [c.id for c in get_task(cfg.task).configurations_for("train")])
     expected = len(configs) * cfg.episodes_per_config
@@ -75,12 +78,18 @@ def collect_dataset(cfg: DemoConfig, path: Path) -> Path:
                 return path
         except (ValueError, FileNotFoundError, KeyError):
             pass  # incomplete or from other settings: collect afresh
-    args = ["collect", "--task", cfg.task, "--split", "train", "--episodes-per-config", str(cfg.episodes_per_config),
-            "--out", str(path), "--seed", str(cfg.seed), "--overwrite", "--configs", *configs]
-    if not cfg.progress:
-        args.append("--no-progress")
-    if cli(args) != 0:
-        raise RuntimeError("demo: collecting the dataset failed (see the message above)")
+    print(
+        collect_demonstrations(
+            cfg.task,
+            path,
+            split="train",
+            episodes_per_config=cfg.episodes_per_config,
+            configs=configs,
+            seed=cfg.seed,
+            overwrite=True,
+            progress=cfg.progress,
+        )
+    )
     return path
 
 
@@ -89,20 +98,34 @@ def train_method(cfg: DemoConfig, method: str, dataset: Path, run_dir: Path) -> 
 
     if run_dir.exists():
         shutil.rmtree(run_dir)  # the demo's own output from an earlier run
-    tcfg = TrainConfig(datasets=[str(dataset)], method=method, preset="cpu", steps=cfg.steps,
-                       batch_size=cfg.batch_size, seed=cfg.seed, out=str(run_dir), policy=dict(cfg.policy),
-                       log_every=max(1, min(50, cfg.steps // 10)), val_every=max(1, cfg.steps // 5),
-                       save_every=cfg.steps, progress=cfg.progress)
+    tcfg = TrainConfig(
+        datasets=[str(dataset)],
+        method=method,
+        preset="cpu",
+        steps=cfg.steps,
+        batch_size=cfg.batch_size,
+        seed=cfg.seed,
+        out=str(run_dir),
+        policy=dict(cfg.policy),
+        log_every=max(1, min(50, cfg.steps // 10)),
+        val_every=max(1, cfg.steps // 5),
+        save_every=cfg.steps,
+        progress=cfg.progress,
+    )
     print(f"training {method} for {cfg.steps} steps (batch {cfg.batch_size}) → {run_dir}")
     result = train(tcfg)
-    print(f"  {method}: final loss {result.last_metrics.get('loss', float('nan')):.3f}, "
-          f"{result.samples_per_s:.1f} samples/s")
+    print(
+        f"  {method}: final loss {result.last_metrics.get('loss', float('nan')):.3f}, "
+        f"{result.samples_per_s:.1f} samples/s"
+    )
     return run_dir
 
 
 def evaluate_method(cfg: DemoConfig, method: str, run_dir: Path, report: Path) -> tuple[dict, list[dict]]:
+    """Held-out configurations (with videos) and training configurations, both without concepts."""
     from conceptact.evaluation import evaluate_policy
     from conceptact.policies import load_policy
+    from conceptact.sim import get_task
     from conceptact.training.checkpoint import resolve_policy_dir
     from conceptact.training.logger import read_metrics
 
@@ -110,17 +133,40 @@ def evaluate_method(cfg: DemoConfig, method: str, run_dir: Path, report: Path) -
     videos = report / "videos" / method
     if videos.exists():
         shutil.rmtree(videos)
-    result = evaluate_policy(policy, cfg.task, split="eval", episodes=cfg.eval_episodes, seed=cfg.seed,
-                             progress=cfg.progress, video_dir=videos, video_episodes=cfg.video_episodes,
-                             max_steps=cfg.eval_max_steps)
-    atomic_write_bytes(report / f"eval_{method}.json", json.dumps(result.to_dict(), indent=2).encode())
-    return result.summary(), read_metrics(run_dir)
+    common = dict(seed=cfg.seed, progress=cfg.progress, max_steps=cfg.eval_max_steps)
+    held_out = evaluate_policy(
+        policy,
+        cfg.task,
+        split="eval",
+        episodes=cfg.eval_episodes,
+        video_dir=videos,
+        video_episodes=cfg.video_episodes,
+        **common,
+    )
+    seen = get_task(cfg.task).spread_configurations("train", cfg.train_eval_episodes)
+    in_dist = evaluate_policy(
+        policy, cfg.task, split="train", configs=[c.id for c in seen], episodes=cfg.train_eval_episodes, **common
+    )
+    atomic_write_bytes(report / f"eval_{method}.json", json.dumps(held_out.to_dict(), indent=2).encode())
+    atomic_write_bytes(report / f"eval_{method}_train_configs.json", json.dumps(in_dist.to_dict(), indent=2).encode())
+    return {**held_out.summary(), "train_configs": in_dist.summary()}, read_metrics(run_dir)
 
 
 def format_table(summary: dict) -> str:
-    rows = [f"{'method':<14}{'mean score':>12}{'success':>10}{'grasp':>8}{'episodes':>10}"]
+    """Held-out and training-configuration results side by side, one row per method."""
+    head = f"{'':<14}{'held-out configurations':^32}  {'training configurations':^32}"
+    cols = f"{'mean score':>12}{'success':>9}{'grasp':>7}{'eps':>4}"
+    rows = [head, f"{'method':<14}{cols}  {cols}"]
     for method, r in summary["methods"].items():
-        rows.append(f"{method:<14}{r['mean_score']:>8.2f}/{r['max_score']:<3}{r['success_rate']:>10.0%}"
-                    f"{r['grasp_rate']:>8.0%}{r['episodes']:>10}")
+        cells = []
+        for part in (r, r.get("train_configs")):
+            if part is None:
+                cells.append(" " * 32)
+                continue
+            cells.append(
+                f"{part['mean_score']:>8.2f}/{part['max_score']:<3}{part['success_rate']:>9.0%}"
+                f"{part['grasp_rate']:>7.0%}{part['episodes']:>4}"
+            )
+        rows.append(f"{method:<14}{cells[0]}  {cells[1]}")
     rows.append(f"wall time {summary['wall_time_s'] / 60:.1f} min")
     return "\n".join(rows)

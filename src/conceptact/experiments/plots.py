@@ -13,17 +13,25 @@ import matplotlib.pyplot as plt  # noqa: E402
 def plot_training_curves(runs: dict[str, list[dict]], path: Path) -> Path:
     """Train L1 and held-out (validation) L1 per method against step, plus the concept loss when logged."""
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
-    panels = (("train", "l1_loss", "train L1 (normalised actions)"),
-              ("val", "l1_loss", "held-out L1 (z = 0)"),
-              ("train", "concept_loss", "concept loss (train)"))
+    panels = (
+        ("train", "l1_loss", "train L1 (normalised actions)"),
+        ("val", "l1_loss", "held-out L1 (z = 0)"),
+        ("train", "concept_loss", "concept loss (train)"),
+    )
     colors = {method: f"C{i}" for i, method in enumerate(runs)}  # one colour per method on every panel
     for ax, (split, key, title) in zip(axes, panels):
         for method, records in runs.items():
             points = [(r["step"], r[key]) for r in records if r["split"] == split and r.get(key) is not None]
             if points:
                 steps, values = zip(*points)
-                ax.plot(steps, values, label=method, color=colors[method], marker="o" if split == "val" else None,
-                        markersize=3)
+                ax.plot(
+                    steps,
+                    values,
+                    label=method,
+                    color=colors[method],
+                    marker="o" if split == "val" else None,
+                    markersize=3,
+                )
         ax.set_title(title)
         ax.set_xlabel("step")
         ax.grid(alpha=0.3)

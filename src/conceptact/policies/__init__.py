@@ -10,5 +10,12 @@ from conceptact.policies.factory import (
     parameter_table,
 )
 
-__all__ = ["CONCEPT_METHODS", "POLICIES", "count_parameters", "load_policy", "make_config", "make_policy",
-           "parameter_table"]
+__all__ = [
+    "CONCEPT_METHODS",
+    "POLICIES",
+    "count_parameters",
+    "load_policy",
+    "make_config",
+    "make_policy",
+    "parameter_table",
+]

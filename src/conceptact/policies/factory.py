@@ -49,8 +49,9 @@ def load_policy(directory: str | Path, map_location: str = "cpu") -> ACTPolicy:
     """Load a checkpoint of any registered type (dispatching on config.json's ``type``)."""
     kind = read_config(directory)["type"]
     if kind not in POLICIES:
-        raise CheckpointError(f"{Path(directory) / 'config.json'}: unknown policy type {kind!r}; "
-                              f"expected one of {sorted(POLICIES)}")
+        raise CheckpointError(
+            f"{Path(directory) / 'config.json'}: unknown policy type {kind!r}; expected one of {sorted(POLICIES)}"
+        )
     return POLICIES[kind][1].from_pretrained(directory, map_location=map_location)
 
 
@@ -60,17 +61,24 @@ def count_parameters(policy: ACTPolicy) -> int:
 
 # Concept classes of the paper's parameter table (appendix, Table "ConceptACT" hyper-parameters).
 PAPER_SCHEMAS: dict[str, ConceptSchema] = {
-    "sorting": ConceptSchema((
-        ConceptClass("shape", ("cube", "rectangle", "cylinder")),
-        ConceptClass("color", ("red", "green", "yellow", "blue")),
-        ConceptClass("target", ("A", "B")),
-    )),
-    "ordering": ConceptSchema(tuple(
-        ConceptClass(f"object_{i}_{kind}", values)
-        for i in range(3)
-        for kind, values in (("shape", ("cube", "rectangle", "cylinder")),
-                             ("color", ("red", "green", "yellow", "blue")))
-    ) + (ConceptClass("ordering", ("123", "231", "312")),)),
+    "sorting": ConceptSchema(
+        (
+            ConceptClass("shape", ("cube", "rectangle", "cylinder")),
+            ConceptClass("color", ("red", "green", "yellow", "blue")),
+            ConceptClass("target", ("A", "B")),
+        )
+    ),
+    "ordering": ConceptSchema(
+        tuple(
+            ConceptClass(f"object_{i}_{kind}", values)
+            for i in range(3)
+            for kind, values in (
+                ("shape", ("cube", "rectangle", "cylinder")),
+                ("color", ("red", "green", "yellow", "blue")),
+            )
+        )
+        + (ConceptClass("ordering", ("123", "231", "312")),)
+    ),
 }
 # The paper's appendix table, in parameters.
 PAPER_PARAMETER_COUNTS = {

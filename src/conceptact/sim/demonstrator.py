@@ -75,8 +75,14 @@ def _min_jerk(tau: float) -> float:
 class ScriptedDemonstrator:
     """Drives ``env`` (a ``ConceptActEnv``) through the current configuration; call ``reset`` per episode."""
 
-    def __init__(self, env, rng: np.random.Generator | None = None, speed: tuple[float, float] = (0.9, 1.2),
-                 place_override: tuple[float, float] | None = None, order_override: str | None = None):
+    def __init__(
+        self,
+        env,
+        rng: np.random.Generator | None = None,
+        speed: tuple[float, float] = (0.9, 1.2),
+        place_override: tuple[float, float] | None = None,
+        order_override: str | None = None,
+    ):
         self.env = env.unwrapped
         self.rng = rng if rng is not None else np.random.default_rng()
         self.speed = speed
@@ -96,8 +102,13 @@ class ScriptedDemonstrator:
         pos, rot = self.ik.forward(self.q)
         theta = math.atan2(pos[1], pos[0])
         yaw = math.atan2(rot[1, 1], rot[0, 1])
-        self.current = Waypoint(math.hypot(pos[0], pos[1]), theta, pos[2], _wrap(yaw - theta - math.pi / 2),
-                                float(self.env.scene.joints_deg()[5]))
+        self.current = Waypoint(
+            math.hypot(pos[0], pos[1]),
+            theta,
+            pos[2],
+            _wrap(yaw - theta - math.pi / 2),
+            float(self.env.scene.joints_deg()[5]),
+        )
         self._plan = self._waypoints()
         self._segment: Iterator[Waypoint] = iter(())
         self.done = False
@@ -187,8 +198,11 @@ class ScriptedDemonstrator:
         held = scene.object_states()[index]
         site = scene.data.site_xpos[scene.grasp_site]
         fixed = self.current.xyz[:2] + (xy - np.array(held.pos[:2]))
-        yield self._move(r=float(np.hypot(*fixed)), theta=math.atan2(fixed[1], fixed[0]),
-                         z=support_top + float(site[2] - held.bottom_z) + self.rng.uniform(0.003, 0.006))
+        yield self._move(
+            r=float(np.hypot(*fixed)),
+            theta=math.atan2(fixed[1], fixed[0]),
+            z=support_top + float(site[2] - held.bottom_z) + self.rng.uniform(0.003, 0.006),
+        )
         yield replace(self.current, gripper=OPEN, steps=int(self.rng.integers(6, 9)))
         yield replace(self.current, steps=int(self.rng.integers(2, 5)))
         yield self._move(z=self.current.z + self.rng.uniform(0.05, 0.07))
@@ -210,8 +224,13 @@ class ScriptedDemonstrator:
         dtheta = _wrap(b.theta - a.theta)
         for i in range(1, b.steps + 1):
             s = _min_jerk(i / b.steps)
-            self.current = Waypoint(a.r + s * (b.r - a.r), a.theta + s * dtheta, a.z + s * (b.z - a.z),
-                                    a.rho + s * (b.rho - a.rho), a.gripper + s * (b.gripper - a.gripper))
+            self.current = Waypoint(
+                a.r + s * (b.r - a.r),
+                a.theta + s * dtheta,
+                a.z + s * (b.z - a.z),
+                a.rho + s * (b.rho - a.rho),
+                a.gripper + s * (b.gripper - a.gripper),
+            )
             yield self.current
 
     def _joints(self, w: Waypoint) -> np.ndarray:
@@ -225,8 +244,9 @@ def _half(scene, index: int) -> float:
     return (state.top_z - state.bottom_z) / 2
 
 
-def run_episode(env, demo: ScriptedDemonstrator, seed: int | None = None, config: str | None = None,
-                on_step=None) -> dict:
+def run_episode(
+    env, demo: ScriptedDemonstrator, seed: int | None = None, config: str | None = None, on_step=None
+) -> dict:
     """Reset ``env`` (to ``config``), run the demonstrator to its end (or truncation) and return the last
     ``info`` plus ``steps``. ``on_step(obs, action)`` sees each observation with the action taken in it.
     """

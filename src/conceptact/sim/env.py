@@ -40,11 +40,19 @@ class ConceptActEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
 
-    def __init__(self, task: str | Task = "sorting", rule: str | None = None,
-                 image_size: tuple[int, int] = DEFAULT_IMAGE_SIZE, cameras: tuple[str, ...] = CAMERAS,
-                 split: Split | None = None, shadows: bool = False, terminate_on_success: bool = True,
-                 max_episode_steps: int | None = None, render_mode: str | None = "rgb_array",
-                 render_size: tuple[int, int] = (480, 640)):
+    def __init__(
+        self,
+        task: str | Task = "sorting",
+        rule: str | None = None,
+        image_size: tuple[int, int] = DEFAULT_IMAGE_SIZE,
+        cameras: tuple[str, ...] = CAMERAS,
+        split: Split | None = None,
+        shadows: bool = False,
+        terminate_on_success: bool = True,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = "rgb_array",
+        render_size: tuple[int, int] = (480, 640),
+    ):
         self.task = task if isinstance(task, Task) else get_task(task, rule)
         self.split = split
         self.cameras = tuple(cameras)
@@ -62,11 +70,15 @@ class ConceptActEnv(gym.Env):
         self._cams = Cameras(self.scene.model, *self.image_size, shadows=shadows) if self.cameras else None
         self._showcase: Cameras | None = None
         self.home_deg = self._home_pose()
-        self.observation_space = gym.spaces.Dict({
-            OBS_STATE: gym.spaces.Box(-180.0, 180.0, shape=(6,), dtype=np.float32),
-            **{image_key(c): gym.spaces.Box(0, 255, shape=(*self.image_size, 3), dtype=np.uint8)
-               for c in self.cameras},
-        })
+        self.observation_space = gym.spaces.Dict(
+            {
+                OBS_STATE: gym.spaces.Box(-180.0, 180.0, shape=(6,), dtype=np.float32),
+                **{
+                    image_key(c): gym.spaces.Box(0, 255, shape=(*self.image_size, 3), dtype=np.uint8)
+                    for c in self.cameras
+                },
+            }
+        )
         self.action_space = gym.spaces.Box(ACTION_LOW, ACTION_HIGH, dtype=np.float32)
         self.config: Configuration | None = None
         self.steps = 0

@@ -46,8 +46,9 @@ class ArmIK:
         mujoco.mj_kinematics(self.model, self.data)
         return self.data.site_xpos[self.site].copy(), self.data.site_xmat[self.site].reshape(3, 3).copy()
 
-    def solve(self, q0: np.ndarray | None, pos: np.ndarray, rot: np.ndarray, iters: int = 50,
-              tol: float = 2e-4) -> tuple[np.ndarray, float]:
+    def solve(
+        self, q0: np.ndarray | None, pos: np.ndarray, rot: np.ndarray, iters: int = 50, tol: float = 2e-4
+    ) -> tuple[np.ndarray, float]:
         """Joints (rad, (5,)) reaching ``pos``/``rot`` from ``q0``, and the final position error (m).
 
         Each iteration: e = [Δp; w·Δθ] (6,), J = [Jp; w·Jr] (6, 5), Δq = Jᵀ(JJᵀ + λ²I)⁻¹e, clipped to limits.

@@ -68,23 +68,23 @@ def _arm() -> str:
       <geom name="base" type="cylinder" size="0.045 0.015" pos="0 0 0.015" rgba="{_f(*DARK)}"/>
       <body name="turret" pos="0 0 0.03" gravcomp="1">
         <inertial pos="0 0 0.03" mass="0.15" diaginertia="1e-4 1e-4 1e-4"/>
-        <joint name="shoulder_pan" axis="0 0 1" range="{_joint_range('shoulder_pan')}" {arm_joint}/>
+        <joint name="shoulder_pan" axis="0 0 1" range="{_joint_range("shoulder_pan")}" {arm_joint}/>
         <geom type="box" size="0.025 0.03 0.03" pos="0 0 0.03" rgba="{_f(*ORANGE)}"/>
         <body name="upper_arm" pos="0 0 0.065" gravcomp="1">
           <inertial pos="0 0 0.06" mass="0.12" diaginertia="2e-4 2e-4 3e-5"/>
-          <joint name="shoulder_lift" axis="0 1 0" range="{_joint_range('shoulder_lift')}" {arm_joint}/>
+          <joint name="shoulder_lift" axis="0 1 0" range="{_joint_range("shoulder_lift")}" {arm_joint}/>
           <geom type="capsule" fromto="0 0 0 0 0 0.115" size="0.017" rgba="{_f(*ORANGE)}"/>
           <body name="forearm" pos="0 0 0.115" gravcomp="1">
             <inertial pos="0.065 0 0" mass="0.10" diaginertia="3e-5 2e-4 2e-4"/>
-            <joint name="elbow_flex" axis="0 1 0" range="{_joint_range('elbow_flex')}" {arm_joint}/>
+            <joint name="elbow_flex" axis="0 1 0" range="{_joint_range("elbow_flex")}" {arm_joint}/>
             <geom type="capsule" fromto="0 0 0 0.135 0 0" size="0.015" rgba="{_f(*ORANGE)}"/>
             <body name="wrist" pos="0.135 0 0" gravcomp="1">
               <inertial pos="0.015 0 0" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>
-              <joint name="wrist_flex" axis="0 1 0" range="{_joint_range('wrist_flex')}" {wrist_joint}/>
+              <joint name="wrist_flex" axis="0 1 0" range="{_joint_range("wrist_flex")}" {wrist_joint}/>
               <geom type="capsule" fromto="0 0 0 0.03 0 0" size="0.014" rgba="{_f(*DARK)}"/>
               <body name="hand" pos="0.03 0 0" gravcomp="1">
                 <inertial pos="0.01 0 0" mass="0.06" diaginertia="2e-5 2e-5 2e-5"/>
-                <joint name="wrist_roll" axis="1 0 0" range="{_joint_range('wrist_roll')}" {wrist_joint}/>
+                <joint name="wrist_roll" axis="1 0 0" range="{_joint_range("wrist_roll")}" {wrist_joint}/>
                 <geom name="palm" type="box" size="0.01 0.042 0.016" pos="0.01 0 0" rgba="{_f(*DARK)}"/>
                 <site name="grasp" pos="{0.02 + 0.045 - GRASP_TIP_OFFSET} 0 0" size="0.004" rgba="1 0 1 0"/>
                 <camera name="wrist" pos="0.0 0 0.04" xyaxes="0 -1 0 {_f(math.sin(0.35), 0, math.cos(0.35))}"
@@ -139,14 +139,18 @@ def _object(shape: str, color: str, index: int) -> str:
 def _markers(layout: Layout) -> str:
     parts = []
     for spot in layout.pickups:
-        parts.append(f'<geom name="pickup_{spot.name}" type="cylinder" size="0.022 0.0004" '
-                     f'pos="{_f(spot.x, spot.y, 0.0004)}" rgba="0.62 0.56 0.48 1" '
-                     'contype="0" conaffinity="0"/>')
+        parts.append(
+            f'<geom name="pickup_{spot.name}" type="cylinder" size="0.022 0.0004" '
+            f'pos="{_f(spot.x, spot.y, 0.0004)}" rgba="0.62 0.56 0.48 1" '
+            'contype="0" conaffinity="0"/>'
+        )
     for spot in layout.areas:
         half = spot.size / 2
-        parts.append(f'<geom name="area_{spot.name}" type="box" size="{_f(half, half, 0.0005)}" '
-                     f'pos="{_f(spot.x, spot.y, 0.0005)}" rgba="{_f(*AREA_RGBA[spot.name])}" '
-                     f'contype="0" conaffinity="0"/>')
+        parts.append(
+            f'<geom name="area_{spot.name}" type="box" size="{_f(half, half, 0.0005)}" '
+            f'pos="{_f(spot.x, spot.y, 0.0005)}" rgba="{_f(*AREA_RGBA[spot.name])}" '
+            f'contype="0" conaffinity="0"/>'
+        )
     return "\n    ".join(parts)
 
 

@@ -38,8 +38,10 @@ RULES: tuple[tuple[str, Callable[[Stack], bool]], ...] = (
     ("#cylinder <= 1", lambda st: _count(st, "cylinder") <= 1),
     ("cylinder only at position 3", lambda st: all(s != "cylinder" for s, _ in st[:2])),
     ("rectangle only at positions 1-2", lambda st: st[2][0] != "rectangle"),
-    ("colour rank non-decreasing upwards",
-     lambda st: all(COLOR_RANK[a[1]] <= COLOR_RANK[b[1]] for a, b in zip(st, st[1:], strict=False))),
+    (
+        "colour rank non-decreasing upwards",
+        lambda st: all(COLOR_RANK[a[1]] <= COLOR_RANK[b[1]] for a, b in zip(st, st[1:], strict=False)),
+    ),
     ("identical colours adjacent", lambda st: not (st[0][1] == st[2][1] != st[1][1])),
 )
 
@@ -61,14 +63,16 @@ def enumerate_stacks() -> list[Stack]:
 # Held-out object sets (bottom to top). Chosen by hand to span the stack patterns cube/rect/cylinder,
 # rect/cube/cylinder, rect/rect/cube and rect/rect/cylinder, while every object type still appears in
 # training at the same stack position.
-HELD_OUT: frozenset[Stack] = frozenset({
-    (("cube", "red"), ("rectangle", "yellow"), ("cylinder", "blue")),
-    (("cube", "green"), ("rectangle", "blue"), ("cylinder", "blue")),
-    (("rectangle", "green"), ("cube", "yellow"), ("cylinder", "blue")),
-    (("rectangle", "green"), ("rectangle", "yellow"), ("cube", "yellow")),
-    (("rectangle", "green"), ("rectangle", "red"), ("cylinder", "red")),
-    (("rectangle", "red"), ("rectangle", "blue"), ("cylinder", "blue")),
-})
+HELD_OUT: frozenset[Stack] = frozenset(
+    {
+        (("cube", "red"), ("rectangle", "yellow"), ("cylinder", "blue")),
+        (("cube", "green"), ("rectangle", "blue"), ("cylinder", "blue")),
+        (("rectangle", "green"), ("cube", "yellow"), ("cylinder", "blue")),
+        (("rectangle", "green"), ("rectangle", "yellow"), ("cube", "yellow")),
+        (("rectangle", "green"), ("rectangle", "red"), ("cylinder", "red")),
+        (("rectangle", "red"), ("rectangle", "blue"), ("cylinder", "blue")),
+    }
+)
 ORDERINGS = ("123", "231", "312")
 ZONES = tuple(s.name for s in ORDERING_LAYOUT.pickups)
 AREA = ORDERING_LAYOUT.areas[0].name
@@ -78,11 +82,13 @@ GENERIC_DESCRIPTION = "Stack the three objects in the collection area in the cor
 MAX_EPISODE_STEPS = 750
 POINTS_PER_POSITION = 2
 
-CONCEPT_SCHEMA = ConceptSchema((
-    *(ConceptClass(f"object_{i}_shape", SHAPES) for i in range(3)),
-    *(ConceptClass(f"object_{i}_color", COLORS) for i in range(3)),
-    ConceptClass("ordering", ORDERINGS),
-))
+CONCEPT_SCHEMA = ConceptSchema(
+    (
+        *(ConceptClass(f"object_{i}_shape", SHAPES) for i in range(3)),
+        *(ConceptClass(f"object_{i}_color", COLORS) for i in range(3)),
+        ConceptClass("ordering", ORDERINGS),
+    )
+)
 
 
 def describe(stack: Stack) -> str:
@@ -96,17 +102,18 @@ def configurations() -> tuple[Configuration, ...]:
         for ordering in ORDERINGS:
             by_zone = {ordering[k]: stack[k] for k in range(3)}  # zone name -> object
             objects = tuple({"shape": by_zone[z][0], "color": by_zone[z][1], "zone": z} for z in ZONES)
-            concepts = {f"object_{i}_{key}": o[key] for i, o in enumerate(objects)
-                        for key in ("shape", "color")}
+            concepts = {f"object_{i}_{key}": o[key] for i, o in enumerate(objects) for key in ("shape", "color")}
             concepts["ordering"] = ordering
-            configs.append(Configuration(
-                id=f"s{index:02d}-{ordering}",
-                split="eval" if stack in HELD_OUT else "train",
-                objects=objects,
-                target=ordering,
-                concepts=concepts,
-                description=describe(stack),
-            ))
+            configs.append(
+                Configuration(
+                    id=f"s{index:02d}-{ordering}",
+                    split="eval" if stack in HELD_OUT else "train",
+                    objects=objects,
+                    target=ordering,
+                    concepts=concepts,
+                    description=describe(stack),
+                )
+            )
     return tuple(configs)
 
 
@@ -114,14 +121,20 @@ def stack_levels(objects: list[ObjectState], area_contains: Callable[[float, flo
     """Indices of the objects forming the stack in the area, bottom first: each level rests (released)
     on the table or on the level below it. Stops at the first missing level.
     """
-    placed = [i for i, o in enumerate(objects)
-              if o.resting and not o.touching_gripper and area_contains(o.pos[0], o.pos[1])]
+    placed = [
+        i for i, o in enumerate(objects) if o.resting and not o.touching_gripper and area_contains(o.pos[0], o.pos[1])
+    ]
     levels: list[int] = []
     support_top = 0.0
     below = None
     while True:
-        nxt = [i for i in placed if i not in levels and abs(objects[i].bottom_z - support_top) < 0.012
-               and (below is None or _overlaps(objects[i], objects[below]))]
+        nxt = [
+            i
+            for i in placed
+            if i not in levels
+            and abs(objects[i].bottom_z - support_top) < 0.012
+            and (below is None or _overlaps(objects[i], objects[below]))
+        ]
         if not nxt:
             return levels
         below = min(nxt, key=lambda i: objects[i].bottom_z)
@@ -139,9 +152,7 @@ class OrderingTask(Task):
         area = self.layout.areas[0]
         zone_of = [o["zone"] for o in config.objects]
         levels = stack_levels(objects, area.contains)
-        return POINTS_PER_POSITION * sum(
-            zone_of[i] == config.target[k] for k, i in enumerate(levels[:3])
-        )
+        return POINTS_PER_POSITION * sum(zone_of[i] == config.target[k] for k, i in enumerate(levels[:3]))
 
 
 def make_task(rule: str | None = None) -> OrderingTask:

@@ -64,8 +64,14 @@ class Scene:
         self.grasped: list[bool] = []
 
     # --- episode setup ------------------------------------------------------------------------------
-    def reset(self, joints_deg: np.ndarray, objects: Sequence[Mapping[str, str]], rng: np.random.Generator,
-              jitter: float = 0.008, yaw_jitter: float = math.radians(15)) -> None:
+    def reset(
+        self,
+        joints_deg: np.ndarray,
+        objects: Sequence[Mapping[str, str]],
+        rng: np.random.Generator,
+        jitter: float = 0.008,
+        yaw_jitter: float = math.radians(15),
+    ) -> None:
         """Arm to ``joints_deg``; the configuration's objects onto their spots with random jitter."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
@@ -88,9 +94,9 @@ class Scene:
 
     def _set_object(self, t: tuple[str, str], pos: Sequence[float], yaw: float) -> None:
         a = self.obj_qadr[t]
-        self.data.qpos[a:a + 3] = pos
-        self.data.qpos[a + 3:a + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-        self.data.qvel[self.obj_vadr[t]:self.obj_vadr[t] + 6] = 0.0
+        self.data.qpos[a : a + 3] = pos
+        self.data.qpos[a + 3 : a + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        self.data.qvel[self.obj_vadr[t] : self.obj_vadr[t] + 6] = 0.0
 
     # --- stepping -----------------------------------------------------------------------------------
     def step(self, action: np.ndarray) -> None:
@@ -111,8 +117,7 @@ class Scene:
     @staticmethod
     def _touching(pairs: set[tuple[int, int]], geom: int, others: set[int] | Sequence[int]) -> set[int]:
         """The geoms among ``others`` in contact with ``geom``."""
-        return {b if a == geom else a for a, b in pairs
-                if (a == geom and b in others) or (b == geom and a in others)}
+        return {b if a == geom else a for a, b in pairs if (a == geom and b in others) or (b == geom and a in others)}
 
     def _update_grasped(self) -> None:
         pairs = self._contacts()
@@ -139,16 +144,20 @@ class Scene:
         pairs = self._contacts()
         states = []
         for i, t in enumerate(self.active):
-            v = self.data.qvel[self.obj_vadr[t]:self.obj_vadr[t] + 3]
+            v = self.data.qvel[self.obj_vadr[t] : self.obj_vadr[t] + 3]
             bottom, top = self._extent_z(t)
-            states.append(ObjectState(
-                shape=t[0], color=t[1],
-                pos=tuple(float(x) for x in self.data.xpos[self.bodies[t]]),
-                bottom_z=float(bottom), top_z=float(top),
-                resting=bool(np.linalg.norm(v) < REST_SPEED),
-                touching_gripper=bool(self._touching(pairs, self.geoms[t], self.gripper_geoms)),
-                grasped=self.grasped[i],
-            ))
+            states.append(
+                ObjectState(
+                    shape=t[0],
+                    color=t[1],
+                    pos=tuple(float(x) for x in self.data.xpos[self.bodies[t]]),
+                    bottom_z=float(bottom),
+                    top_z=float(top),
+                    resting=bool(np.linalg.norm(v) < REST_SPEED),
+                    touching_gripper=bool(self._touching(pairs, self.geoms[t], self.gripper_geoms)),
+                    grasped=self.grasped[i],
+                )
+            )
         return states
 
     def object_pose(self, index: int) -> tuple[np.ndarray, float]:
@@ -165,8 +174,7 @@ class Cameras:
     pictures for people turn them on.
     """
 
-    def __init__(self, model: mujoco.MjModel, height: int, width: int, shadows: bool = False,
-                 skybox: bool = False):
+    def __init__(self, model: mujoco.MjModel, height: int, width: int, shadows: bool = False, skybox: bool = False):
         self.renderer = mujoco.Renderer(model, height, width)
         self.shadows, self.skybox = shadows, skybox
 

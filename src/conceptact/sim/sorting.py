@@ -30,12 +30,14 @@ MAX_EPISODE_STEPS = 300
 # Scores (paper appendix A): 0 failed grasp, 1 grasped but not placed, 2 placed in the wrong area, 3 correct.
 FAILED_GRASP, GRASPED, WRONG_AREA, CORRECT_AREA = 0, 1, 2, 3
 
-CONCEPT_SCHEMA = ConceptSchema((
-    ConceptClass("shape", SHAPES),
-    ConceptClass("color", COLORS),
-    ConceptClass("location", LOCATIONS),
-    ConceptClass("target", AREAS),
-))
+CONCEPT_SCHEMA = ConceptSchema(
+    (
+        ConceptClass("shape", SHAPES),
+        ConceptClass("color", COLORS),
+        ConceptClass("location", LOCATIONS),
+        ConceptClass("target", AREAS),
+    )
+)
 
 
 def target_area(shape: str, color: str, rule: Rule = "formula") -> str:
@@ -58,14 +60,16 @@ def configurations(rule: Rule = "formula") -> tuple[Configuration, ...]:
     for shape, color in OBJECT_TYPES:
         area = target_area(shape, color, rule)
         for location in LOCATIONS:
-            configs.append(Configuration(
-                id=f"{shape}-{color}-{location}",
-                split="eval" if (shape, color) in HELD_OUT else "train",
-                objects=({"shape": shape, "color": color, "location": location},),
-                target=area,
-                concepts={"shape": shape, "color": color, "location": location, "target": area},
-                description=describe(shape, color, area),
-            ))
+            configs.append(
+                Configuration(
+                    id=f"{shape}-{color}-{location}",
+                    split="eval" if (shape, color) in HELD_OUT else "train",
+                    objects=({"shape": shape, "color": color, "location": location},),
+                    target=area,
+                    concepts={"shape": shape, "color": color, "location": location, "target": area},
+                    description=describe(shape, color, area),
+                )
+            )
     return tuple(configs)
 
 

@@ -86,13 +86,19 @@ class Task:
             raise ValueError(f"unknown split {split!r}; expected one of {list(SPLITS)}")
         return [c for c in self.configurations if c.split == split]
 
+    def spread_configurations(self, split: Split | None, n: int) -> list[Configuration]:
+        """``n`` configurations of ``split`` spread over its list (every other one first, then the rest), so a
+        short evaluation on training configurations still covers every object type and location.
+        """
+        chosen = self.configurations_for(split)
+        return (chosen[::2] + chosen[1::2])[:n]
+
     def configuration(self, config_id: str) -> Configuration:
         try:
             return self._by_id[config_id]
         except KeyError:
             raise KeyError(
-                f"task {self.name!r} has no configuration {config_id!r}; "
-                f"see `conceptact tasks show {self.name}`"
+                f"task {self.name!r} has no configuration {config_id!r}; see `conceptact tasks show {self.name}`"
             ) from None
 
     def score(self, config: Configuration, objects: list[ObjectState]) -> int:

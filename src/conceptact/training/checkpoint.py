@@ -42,8 +42,15 @@ def save_checkpoint(run_dir: Path, step: int, policy, optimizer, scheduler) -> P
     tmp = Path(tempfile.mkdtemp(dir=root, prefix=f".{step:07d}."))
     try:
         policy.save_pretrained(tmp / POLICY_DIR)
-        torch.save({"step": step, "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
-                    "rng": rng_state()}, tmp / STATE_FILE)
+        torch.save(
+            {
+                "step": step,
+                "optimizer": optimizer.state_dict(),
+                "scheduler": scheduler.state_dict(),
+                "rng": rng_state(),
+            },
+            tmp / STATE_FILE,
+        )
         if final.exists():
             shutil.rmtree(final)
         tmp.rename(final)

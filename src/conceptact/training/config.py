@@ -12,6 +12,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+LR_SCHEDULES = ("constant", "cosine")
+PRECISIONS = ("auto", "fp32", "bf16")
+# Training defaults per preset, for the fields left at None (the policy side of a preset is in
+# policies/act/configuration_act.py). `paper`: ACT's constant rate; `cpu`: see docs/learning.md.
+TRAIN_PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {"lr_schedule": "constant", "warmup_steps": 0},
+    "cpu": {"lr_schedule": "constant", "warmup_steps": 0},
+}
+
 
 @dataclass
 class TrainConfig:
@@ -27,7 +36,11 @@ class TrainConfig:
     policy: dict[str, Any] = field(default_factory=dict)  # dotted overrides of the policy config
 
     grad_clip_norm: float = 10.0
-    warmup_steps: int = 0  # linear learning-rate warm-up, then constant (ACT trains at a constant rate)
+    # None takes the preset's value (TRAIN_PRESETS); the saved config records the resolved one.
+    warmup_steps: int | None = None  # linear learning-rate warm-up over this many steps
+    lr_schedule: str | None = None  # after warm-up: constant, or cosine decay to 0 at `steps`
+    # fp32 | bf16 autocast for the forward pass; auto → bf16 on CUDA, fp32 on CPU (docs/learning.md).
+    precision: str = "auto"
     num_workers: int = 0  # DataLoader workers; 0 suits 2-core machines (frames are decoded once into a cache)
     device: str = "auto"  # auto → cuda when present (bf16 autocast), else cpu
 
@@ -43,6 +56,11 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         self.datasets = [str(d) for d in self.datasets]
+        if self.preset not in TRAIN_PRESETS:
+            raise ValueError(f"TrainConfig.preset={self.preset!r}: expected one of {sorted(TRAIN_PRESETS)}")
+        for name, value in TRAIN_PRESETS[self.preset].items():
+            if getattr(self, name) is None:
+                setattr(self, name, value)
         if self.steps < 1:
             raise ValueError(f"TrainConfig.steps={self.steps}: must be ≥ 1")
         if self.batch_size < 1:
@@ -56,6 +74,12 @@ class TrainConfig:
                 raise ValueError(f"TrainConfig.{name}={getattr(self, name)}: must be ≥ 1")
         if self.eval_every < 0 or self.eval_episodes < 1:
             raise ValueError("TrainConfig.eval_every must be ≥ 0 and eval_episodes ≥ 1")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"TrainConfig.lr_schedule={self.lr_schedule!r}: expected one of {list(LR_SCHEDULES)}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"TrainConfig.precision={self.precision!r}: expected one of {list(PRECISIONS)}")
+        if self.warmup_steps < 0:
+            raise ValueError(f"TrainConfig.warmup_steps={self.warmup_steps}: must be ≥ 0")
         if self.device not in ("auto", "cpu", "cuda") and not self.device.startswith("cuda:"):
             raise ValueError(f"TrainConfig.device={self.device!r}: expected auto, cpu, cuda or cuda:N")
 
@@ -94,7 +118,7 @@ def apply_overrides(config: TrainConfig, overrides: list[str]) -> TrainConfig:
         key, raw = item[2:].split("=", 1)
         value = parse_value(raw)
         if key.startswith("policy."):
-            values["policy"] = {**values["policy"], key[len("policy."):]: value}
+            values["policy"] = {**values["policy"], key[len("policy.") :]: value}
             continue
         key = key.removeprefix("train.")
         if key not in train_fields or key == "policy":

@@ -13,8 +13,9 @@ from torch.utils.data import Sampler
 class StepBatchSampler(Sampler[list[int]]):
     """Epoch e shuffles with ``seed`` and e; step s takes global batch s of that stream (drop-last)."""
 
-    def __init__(self, num_samples: int, batch_size: int, seed: int, start_step: int = 0,
-                 rank: int = 0, world_size: int = 1):
+    def __init__(
+        self, num_samples: int, batch_size: int, seed: int, start_step: int = 0, rank: int = 0, world_size: int = 1
+    ):
         if num_samples < batch_size:
             raise ValueError(f"the training split has {num_samples} frames, fewer than batch_size={batch_size}")
         if batch_size % world_size:
@@ -32,8 +33,8 @@ class StepBatchSampler(Sampler[list[int]]):
 
     def batch(self, step: int) -> list[int]:
         epoch, k = divmod(step, self.per_epoch)
-        full = self._permutation(epoch)[k * self.batch_size:(k + 1) * self.batch_size]  # global batch (batch_size,)
-        return full[self.rank::self.world_size].tolist()
+        full = self._permutation(epoch)[k * self.batch_size : (k + 1) * self.batch_size]  # global batch (batch_size,)
+        return full[self.rank :: self.world_size].tolist()
 
     def __iter__(self) -> Iterator[list[int]]:
         step = self.start_step

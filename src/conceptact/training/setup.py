@@ -34,19 +34,24 @@ def dataset_schema(datasets: list[LeRobotDataset]) -> ConceptSchema | None:
     first = schemas[0]
     for ds, s in zip(datasets[1:], schemas[1:]):
         if s != first:
-            raise ValueError(f"{ds.root}: concept schema {s.names if s else None} differs from "
-                             f"{datasets[0].root}'s {first.names if first else None}")
+            raise ValueError(
+                f"{ds.root}: concept schema {s.names if s else None} differs from "
+                f"{datasets[0].root}'s {first.names if first else None}"
+            )
     return first
 
 
-def resolve_policy_config(method: str, preset: str, datasets: list[LeRobotDataset],
-                          overrides: dict[str, Any]) -> ACTConfig:
+def resolve_policy_config(
+    method: str, preset: str, datasets: list[LeRobotDataset], overrides: dict[str, Any]
+) -> ACTConfig:
     """Policy config whose features match the datasets (state/action size, cameras, image size)."""
     ds = datasets[0]
     schema = dataset_schema(datasets)
     if method in CONCEPT_METHODS and schema is None:
-        raise ValueError(f"method {method!r} trains on concept annotations, but {ds.root} has no "
-                         "meta/concepts.json; add them with `conceptact annotate` or use --method act")
+        raise ValueError(
+            f"method {method!r} trains on concept annotations, but {ds.root} has no "
+            "meta/concepts.json; add them with `conceptact annotate` or use --method act"
+        )
     if not ds.camera_keys:
         raise ValueError(f"{ds.root}: no camera features; ACT-family policies need at least one camera")
     height, width = ds.features[ds.camera_keys[0]]["shape"][:2]
@@ -68,31 +73,40 @@ def check_compatible(config: ACTConfig, datasets: list[LeRobotDataset], where: s
         action = int(ds.features[ACTION]["shape"][0])
         cams = tuple(camera_name(k) for k in ds.camera_keys)
         if state != config.state_dim or action != config.action_dim:
-            raise ValueError(f"{where} expects state/action sizes {config.state_dim}/{config.action_dim}, "
-                             f"but {ds.root} has {state}/{action}")
+            raise ValueError(
+                f"{where} expects state/action sizes {config.state_dim}/{config.action_dim}, "
+                f"but {ds.root} has {state}/{action}"
+            )
         missing = [c for c in config.cameras if c not in cams]
         if missing:
-            raise ValueError(f"{where} expects cameras {list(config.cameras)}, but {ds.root} has {list(cams)} "
-                             f"(missing {missing})")
+            raise ValueError(
+                f"{where} expects cameras {list(config.cameras)}, but {ds.root} has {list(cams)} (missing {missing})"
+            )
 
 
-def build_run_data(datasets: list[LeRobotDataset], config: ACTConfig, fraction: float, holdout: float,
-                   seed: int) -> RunData:
+def build_run_data(
+    datasets: list[LeRobotDataset], config: ACTConfig, fraction: float, holdout: float, seed: int
+) -> RunData:
     train_eps, val_eps = [], []
     for ds in datasets:
         train, val = split_episodes(ds.num_episodes, fraction=fraction, holdout=holdout, seed=seed)
         if not train:
-            raise ValueError(f"{ds.root}: {ds.num_episodes} episodes leave none for training with "
-                             f"data_fraction={fraction}, holdout={holdout}")
+            raise ValueError(
+                f"{ds.root}: {ds.num_episodes} episodes leave none for training with "
+                f"data_fraction={fraction}, holdout={holdout}"
+            )
         train_eps.append(list(train))
         val_eps.append(list(val))
     schema = getattr(config, "concept_schema", None)
     size = tuple(config.image_size)
-    train_ds = EpisodeFrameDataset(datasets, config.chunk_size, episodes=train_eps, image_size=size,
-                                   concept_schema=schema)
+    train_ds = EpisodeFrameDataset(
+        datasets, config.chunk_size, episodes=train_eps, image_size=size, concept_schema=schema
+    )
     val_ds = None
     if any(val_eps):
-        val_ds = EpisodeFrameDataset(datasets, config.chunk_size, episodes=val_eps, image_size=size,
-                                     concept_schema=schema)
-    return RunData(datasets, train_ds, val_ds, train_eps, val_eps, schema,
-                   combined_stats(datasets, keys=[OBS_STATE, ACTION]))
+        val_ds = EpisodeFrameDataset(
+            datasets, config.chunk_size, episodes=val_eps, image_size=size, concept_schema=schema
+        )
+    return RunData(
+        datasets, train_ds, val_ds, train_eps, val_eps, schema, combined_stats(datasets, keys=[OBS_STATE, ACTION])
+    )

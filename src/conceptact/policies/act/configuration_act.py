@@ -25,9 +25,10 @@ class ACTConfig:
     temporal_ensemble_coeff: float | None = None  # m in exp(−m·i); needs n_action_steps = 1 (ACT: 0.01)
 
     # --- vision --------------------------------------------------------------------------------------------
-    vision_backbone: str = "resnet18"
+    vision_backbone: str = "resnet18"  # resnet18 | resnet34 | cnn (small GroupNorm CNN, random init only)
     pretrained_backbone: bool = True  # ImageNet-1K V1; fails loudly offline (set False to train from scratch)
     backbone_norm: str = "frozen_bn"  # frozen_bn (ACT) | group_norm (for random init; see common/backbone.py)
+    backbone_channels: tuple[int, ...] = (32, 64, 128, 256, 256)  # vision_backbone=cnn: one stride-2 layer each
 
     # --- transformer (paper: dim 512, 16 heads, ff 3200, 4 encoder / 1 decoder layers) ------------------
     dim_model: int = 512
@@ -54,9 +55,20 @@ class ACTConfig:
 
     def __post_init__(self) -> None:
         self.cameras = tuple(self.cameras)
+        self.backbone_channels = tuple(int(c) for c in self.backbone_channels)
         self.image_size = tuple(int(v) for v in self.image_size)
-        positive = ("state_dim", "action_dim", "chunk_size", "n_action_steps", "dim_model", "n_heads",
-                    "dim_feedforward", "n_encoder_layers", "n_decoder_layers", "latent_dim")
+        positive = (
+            "state_dim",
+            "action_dim",
+            "chunk_size",
+            "n_action_steps",
+            "dim_model",
+            "n_heads",
+            "dim_feedforward",
+            "n_encoder_layers",
+            "n_decoder_layers",
+            "latent_dim",
+        )
         for name in positive:
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{type(self).__name__}.{name}={getattr(self, name)!r}: must be ≥ 1")
@@ -65,14 +77,18 @@ class ACTConfig:
         if len(self.image_size) != 2 or min(self.image_size) < 32:
             raise ValueError(f"{type(self).__name__}.image_size={self.image_size!r}: expected (H, W), each ≥ 32")
         if self.dim_model % self.n_heads:
-            raise ValueError(f"{type(self).__name__}.dim_model={self.dim_model} must be divisible by "
-                             f"n_heads={self.n_heads}")
+            raise ValueError(
+                f"{type(self).__name__}.dim_model={self.dim_model} must be divisible by n_heads={self.n_heads}"
+            )
         if self.n_action_steps > self.chunk_size:
-            raise ValueError(f"{type(self).__name__}.n_action_steps={self.n_action_steps} exceeds "
-                             f"chunk_size={self.chunk_size}")
+            raise ValueError(
+                f"{type(self).__name__}.n_action_steps={self.n_action_steps} exceeds chunk_size={self.chunk_size}"
+            )
         if self.temporal_ensemble_coeff is not None and self.n_action_steps != 1:
-            raise ValueError(f"{type(self).__name__}.temporal_ensemble_coeff={self.temporal_ensemble_coeff} "
-                             f"needs n_action_steps=1 (the policy is queried every step), got {self.n_action_steps}")
+            raise ValueError(
+                f"{type(self).__name__}.temporal_ensemble_coeff={self.temporal_ensemble_coeff} "
+                f"needs n_action_steps=1 (the policy is queried every step), got {self.n_action_steps}"
+            )
         if self.use_vae and self.n_vae_encoder_layers < 1:
             raise ValueError(f"{type(self).__name__}.n_vae_encoder_layers must be ≥ 1 when use_vae is set")
         if not 0.0 <= self.dropout < 1.0:

@@ -17,7 +17,7 @@ from torch import Tensor, nn
 
 from conceptact.constants import OBS_STATE
 from conceptact.policies.act.configuration_act import ACTConfig
-from conceptact.policies.common.backbone import ResNetBackbone
+from conceptact.policies.common.backbone import make_backbone
 from conceptact.policies.common.ensembler import TemporalEnsembler
 from conceptact.policies.common.position import sinusoidal_1d, sinusoidal_2d
 from conceptact.policies.common.pretrained import (
@@ -90,15 +90,20 @@ class ACTPolicy(nn.Module):
         for name, p in self.named_parameters():
             if p.requires_grad:
                 (backbone if name.startswith("model.backbone.") else rest).append(p)
-        return [{"params": rest, "lr": self.config.lr, "name": "main"},
-                {"params": backbone, "lr": self.config.lr_backbone, "name": "backbone"}]
+        return [
+            {"params": rest, "lr": self.config.lr, "name": "main"},
+            {"params": backbone, "lr": self.config.lr_backbone, "name": "backbone"},
+        ]
 
     # --- inference ---------------------------------------------------------------------------------------
     def reset(self) -> None:
         """Forget queued actions, ensembling history and the last concept prediction (call per episode)."""
         self._action_queue: deque[Tensor] = deque()
-        self._ensembler = (TemporalEnsembler(self.config.temporal_ensemble_coeff, self.config.chunk_size)
-                           if self.config.temporal_ensemble_coeff is not None else None)
+        self._ensembler = (
+            TemporalEnsembler(self.config.temporal_ensemble_coeff, self.config.chunk_size)
+            if self.config.temporal_ensemble_coeff is not None
+            else None
+        )
         self.last_concepts: dict[str, Tensor] | None = None
 
     @torch.no_grad()
@@ -161,8 +166,9 @@ class ACTPolicy(nn.Module):
         directory = Path(directory)
         data = read_config(directory)
         if data["type"] != cls.name:
-            raise CheckpointError(f"{directory / CONFIG_FILE}: checkpoint is a {data['type']!r} policy, "
-                                  f"cannot load it as {cls.name!r}")
+            raise CheckpointError(
+                f"{directory / CONFIG_FILE}: checkpoint is a {data['type']!r} policy, cannot load it as {cls.name!r}"
+            )
         try:
             config = cls.config_class.from_dict(data)
         except (TypeError, ValueError) as err:
@@ -176,8 +182,10 @@ class ACTPolicy(nn.Module):
             policy.model.load_state_dict(weights, strict=True)
         except RuntimeError as err:  # missing/unexpected keys or shape mismatches
             first = str(err).strip().splitlines()[:3]
-            raise CheckpointError(f"{directory / WEIGHTS_FILE}: weights do not match the config in "
-                                  f"{directory / CONFIG_FILE} ({' '.join(first)[:300]})") from err
+            raise CheckpointError(
+                f"{directory / WEIGHTS_FILE}: weights do not match the config in "
+                f"{directory / CONFIG_FILE} ({' '.join(first)[:300]})"
+            ) from err
         policy.processor = ACTProcessor.from_state_dict(config, load_tensors(directory / STATS_FILE))
         return policy.to(map_location)
 
@@ -227,14 +235,19 @@ class ACT(nn.Module):
             self.vae_encoder = Encoder([self._layer() for _ in range(c.n_vae_encoder_layers)], D, c.pre_norm)
             self.vae_latent_proj = nn.Linear(D, 2 * c.latent_dim)
             self.register_buffer("vae_pos", sinusoidal_1d(2 + c.chunk_size, D)[None], persistent=False)
-        self.backbone = ResNetBackbone(c.vision_backbone, c.pretrained_backbone, c.backbone_norm)
+        self.backbone = make_backbone(c)
         self.image_proj = nn.Conv2d(self.backbone.out_channels, D, kernel_size=1)
         self.latent_proj = nn.Linear(c.latent_dim, D)
         self.state_proj = nn.Linear(c.state_dim, D)
         self.token_pos = nn.Embedding(2, D)  # latent, state
         self.encoder = self._build_encoder()
-        self.decoder = Decoder([DecoderLayer(D, c.n_heads, c.dim_feedforward, c.dropout, c.feedforward_activation,
-                                             c.pre_norm) for _ in range(c.n_decoder_layers)], D)
+        self.decoder = Decoder(
+            [
+                DecoderLayer(D, c.n_heads, c.dim_feedforward, c.dropout, c.feedforward_activation, c.pre_norm)
+                for _ in range(c.n_decoder_layers)
+            ],
+            D,
+        )
         self.query_pos = nn.Embedding(c.chunk_size, D)
         self.action_head = nn.Linear(D, c.action_dim)
         self._reset_transformer_parameters()
@@ -244,17 +257,31 @@ class ACT(nn.Module):
         return EncoderLayer(c.dim_model, c.n_heads, c.dim_feedforward, c.dropout, c.feedforward_activation, c.pre_norm)
 
     def _build_encoder(self) -> nn.Module:
-        return Encoder([self._layer() for _ in range(self.config.n_encoder_layers)], self.config.dim_model,
-                       self.config.pre_norm)
+        return Encoder(
+            [self._layer() for _ in range(self.config.n_encoder_layers)], self.config.dim_model, self.config.pre_norm
+        )
 
     def _reset_transformer_parameters(self) -> None:
-        # Xavier-uniform for every matrix outside the (possibly pretrained) backbone, as DETR / ACT do.
-        for name, p in self.named_parameters():
-            if not name.startswith("backbone.") and p.dim() > 1:
-                nn.init.xavier_uniform_(p)
+        # Xavier-uniform for the matrices of the transformer encoder and decoder only, as ACT and LeRobot do.
+        # Embeddings keep nn.Embedding's N(0, 1): the decoder's input is zeros, so its query embeddings are
+        # all that tells the chunk's steps apart, and Xavier would start them ≈ 17× smaller (issue 8:
+        # training L1 0.305 vs 0.400 at step 300). Projections keep PyTorch's default init.
+        for module in self._transformer_modules():
+            for p in module.parameters():
+                if p.dim() > 1:
+                    nn.init.xavier_uniform_(p)
 
-    def forward(self, state: Tensor, images: list[Tensor], actions: Tensor | None = None,
-                action_is_pad: Tensor | None = None, want_concepts: bool = False) -> ACTOutput:
+    def _transformer_modules(self) -> list[nn.Module]:
+        return [self.encoder, self.decoder]
+
+    def forward(
+        self,
+        state: Tensor,
+        images: list[Tensor],
+        actions: Tensor | None = None,
+        action_is_pad: Tensor | None = None,
+        want_concepts: bool = False,
+    ) -> ACTOutput:
         # state (B, S_dim); images N × (B, 3, H, W); actions (B, T, A) and action_is_pad (B, T) when training.
         B = state.shape[0]
         mu = log_var = None

@@ -17,11 +17,14 @@ def coerce_schema(value: Any, owner: str) -> ConceptSchema:
         try:
             schema = ConceptSchema.from_dict(value)
         except (TypeError, AttributeError) as err:
-            raise ValueError(f"{owner}.concept_schema: expected {{class: [values]}} or a ConceptSchema, "
-                             f"got {value!r}") from err
+            raise ValueError(
+                f"{owner}.concept_schema: expected {{class: [values]}} or a ConceptSchema, got {value!r}"
+            ) from err
     if len(schema) == 0:
-        raise ValueError(f"{owner}.concept_schema: a concept policy needs at least one concept class "
-                         "(from the dataset's meta/concepts.json or the task)")
+        raise ValueError(
+            f"{owner}.concept_schema: a concept policy needs at least one concept class "
+            "(from the dataset's meta/concepts.json or the task)"
+        )
     return schema
 
 

@@ -56,8 +56,9 @@ def concept_accuracy(probs: list[Tensor], targets: Tensor) -> list[float]:
     return out
 
 
-def record_concept_metrics(metrics: dict[str, float], schema, total: Tensor, per_class: list[Tensor],
-                           scores: list[Tensor], targets: Tensor) -> None:
+def record_concept_metrics(
+    metrics: dict[str, float], schema, total: Tensor, per_class: list[Tensor], scores: list[Tensor], targets: Tensor
+) -> None:
     """The concept entries every concept policy logs: total loss, per-class loss and accuracy."""
     metrics["concept_loss"] = float(total.detach())
     for cls, loss_j, acc in zip(schema.classes, per_class, concept_accuracy(scores, targets)):

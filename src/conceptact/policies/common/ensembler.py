@@ -35,7 +35,8 @@ class TemporalEnsembler:
         n = len(self._chunks)
         # Chunk k (0 = oldest) was predicted n−1−k steps ago, so its entry for now is index n−1−k.
         preds = torch.stack([c[:, n - 1 - k] for k, c in enumerate(self._chunks)], dim=0)  # (n, B, A)
-        weights = torch.tensor([math.exp(-self.coeff * j) for j in range(n)], dtype=preds.dtype,
-                               device=preds.device)  # (n,), j = 0 oldest
+        weights = torch.tensor(
+            [math.exp(-self.coeff * j) for j in range(n)], dtype=preds.dtype, device=preds.device
+        )  # (n,), j = 0 oldest
         self._step += 1
         return (weights[:, None, None] * preds).sum(0) / weights.sum()

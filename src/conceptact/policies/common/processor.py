@@ -44,8 +44,10 @@ class ACTProcessor:
             mean = torch.zeros(dim) if entry is None else _as_tensor(entry["mean"], key).float().reshape(-1)
             std = torch.ones(dim) if entry is None else _as_tensor(entry["std"], key).float().reshape(-1)
             if mean.numel() != dim or std.numel() != dim:
-                raise ValueError(f"statistics for {key!r} have size {mean.numel()}, expected {dim} "
-                                 f"(the policy's {'state' if key == OBS_STATE else 'action'}_dim)")
+                raise ValueError(
+                    f"statistics for {key!r} have size {mean.numel()}, expected {dim} "
+                    f"(the policy's {'state' if key == OBS_STATE else 'action'}_dim)"
+                )
             self.stats[key] = {"mean": mean, "std": std.clamp_min(_EPS)}
         self._img_mean = torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1)
         self._img_std = torch.tensor(IMAGENET_STD).view(1, 3, 1, 1)
@@ -71,16 +73,20 @@ class ACTProcessor:
         if state.dim() == 1:
             state = state[None]
         if state.dim() != 2 or state.shape[-1] != self.config.state_dim:
-            raise ValueError(f"{OBS_STATE!r} has shape {tuple(state.shape)}; expected (B, {self.config.state_dim}) "
-                             f"or ({self.config.state_dim},)")
+            raise ValueError(
+                f"{OBS_STATE!r} has shape {tuple(state.shape)}; expected (B, {self.config.state_dim}) "
+                f"or ({self.config.state_dim},)"
+            )
         state = (state - self._s(OBS_STATE, "mean", device)) / self._s(OBS_STATE, "std", device)
         images = [self._image(obs, image_key(cam), state.shape[0], device) for cam in self.config.cameras]
         return state, images
 
     def _image(self, obs: Mapping[str, object], key: str, batch: int, device: torch.device) -> Tensor:
         if key not in obs:
-            raise KeyError(f"observation lacks camera {key!r} (policy cameras: {list(self.config.cameras)}); "
-                           f"keys present: {sorted(obs)}")
+            raise KeyError(
+                f"observation lacks camera {key!r} (policy cameras: {list(self.config.cameras)}); "
+                f"keys present: {sorted(obs)}"
+            )
         img = _as_tensor(obs[key], key).to(device)
         if img.dim() == 3:
             img = img[None]
@@ -118,14 +124,17 @@ class ACTProcessor:
     def concepts(self, batch: Mapping[str, object], schema, device: torch.device) -> Tensor:
         """(B, K) int64 concept targets, −1 unknown; out-of-range indices are an error naming the class."""
         if CONCEPTS not in batch:
-            raise KeyError(f"concept policies train on {CONCEPTS!r} targets; the batch has only {sorted(batch)} "
-                           "(does the dataset have meta/concepts.json?)")
+            raise KeyError(
+                f"concept policies train on {CONCEPTS!r} targets; the batch has only {sorted(batch)} "
+                "(does the dataset have meta/concepts.json?)"
+            )
         c = _as_tensor(batch[CONCEPTS], CONCEPTS).to(device=device, dtype=torch.long)
         if c.dim() == 1:
             c = c[None]
         if c.dim() != 2 or c.shape[1] != len(schema):
-            raise ValueError(f"{CONCEPTS!r} has shape {tuple(c.shape)}; expected (B, {len(schema)}) for classes "
-                             f"{schema.names}")
+            raise ValueError(
+                f"{CONCEPTS!r} has shape {tuple(c.shape)}; expected (B, {len(schema)}) for classes {schema.names}"
+            )
         for j, cls in enumerate(schema.classes):
             bad = (c[:, j] < -1) | (c[:, j] >= len(cls.values))
             if bool(bad.any()):

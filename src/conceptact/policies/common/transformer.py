@@ -19,8 +19,9 @@ class FeedForward(nn.Module):
         acts = {"relu": nn.ReLU, "gelu": nn.GELU}
         if activation not in acts:
             raise ValueError(f"feedforward_activation={activation!r}: expected one of {sorted(acts)}")
-        self.net = nn.Sequential(nn.Linear(dim, hidden), acts[activation](), nn.Dropout(dropout),
-                                 nn.Linear(hidden, dim))
+        self.net = nn.Sequential(
+            nn.Linear(dim, hidden), acts[activation](), nn.Dropout(dropout), nn.Linear(hidden, dim)
+        )
 
     def forward(self, x: Tensor) -> Tensor:
         return self.net(x)

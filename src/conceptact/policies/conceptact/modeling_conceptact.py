@@ -57,6 +57,9 @@ class ConceptACT(ACT):
         self.concept_layer = ConceptEncoderLayer(self._layer(), c.dim_model, c.schema.sizes)
         return Encoder([self._layer() for _ in range(c.n_encoder_layers - 1)], c.dim_model, c.pre_norm)
 
+    def _transformer_modules(self) -> list[nn.Module]:
+        return [*super()._transformer_modules(), self.concept_layer]  # the concept layer is the last encoder layer
+
     def encode(self, tokens: Tensor, pos: Tensor, want_concepts: bool) -> tuple[Tensor, dict[str, list[Tensor]]]:
         x = self.encoder(tokens, pos=pos)
         y, attention = self.concept_layer(x, pos)  # (B, S, D), K × (B, S, C_j)

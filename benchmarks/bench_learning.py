@@ -1,0 +1,179 @@
+"""Held-out score per CPU-minute: train one configuration for a wall-clock budget, evaluating as it goes.
+
+    .venv/bin/python benchmarks/bench_learning.py --dataset outputs/demos80 --method act --minutes 20 \
+        --eval-every-min 5 --label baseline [--policy.FIELD=VALUE ...] [--FIELD=VALUE ...]
+    .venv/bin/python benchmarks/bench_learning.py --table outputs/learning/results.jsonl   # markdown table
+
+It trains through ``conceptact.training.train`` (what ``conceptact train`` runs) at the ``cpu`` preset plus
+the given overrides. The budget is training time only: a short calibration run measures the step time and
+sets ``steps`` and ``eval_every`` from the minutes (so ``--train.lr_schedule=cosine`` ends its decay at the
+budget). Every ``--eval-every-min`` it rolls out ``--eval-episodes`` held-out episodes; at the end it
+evaluates the final checkpoint on ``--final-episodes`` held-out episodes (round-robin over the 10 held-out
+configurations) and as many training-configuration episodes, and prints grasp / success / score vs minutes
+and the median hand error at closing. One JSON line per run is appended to ``OUT/results.jsonl``.
+"""
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from conceptact.evaluation import evaluate_policy
+from conceptact.policies import load_policy
+from conceptact.sim import get_task
+from conceptact.training import TrainConfig, apply_overrides, train
+from conceptact.training.checkpoint import resolve_policy_dir
+from conceptact.training.logger import read_metrics
+
+
+def table(path: Path) -> str:
+    """The ablation table (markdown) from ``results.jsonl``: one row per run, in the order they ran."""
+    rows = [
+        "| run | step (ms) | steps | held-out grasp / success along training (min: grasp, success) "
+        "| final held-out (20 ep): grasp, success, score, closing mm | training configs (20 ep) |",
+        "| --- | ---: | ---: | --- | --- | --- |",
+    ]
+    for line in path.read_text().splitlines():
+        r = json.loads(line)
+        curve = ", ".join(f"{c['minutes']:.0f}: {c['grasp_rate']:.0%} {c['success_rate']:.0%}" for c in r["curve"])
+        cells = []
+        for part in (r["held_out"], r["train_configs"]):
+            mm = part.get("median_closing_error_mm")
+            cells.append(
+                f"{part['grasp_rate']:.0%}, {part['success_rate']:.0%}, {part['mean_score']:.2f}, "
+                f"{'-' if mm is None else f'{mm:.0f}'}"
+            )
+        rows.append(f"| {r['label']} | {r['step_ms']:.0f} | {r['steps']} | {curve} | {cells[0]} | {cells[1]} |")
+    return "\n".join(rows)
+
+
+def parse() -> tuple[argparse.Namespace, list[str]]:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--dataset", required=True, action="append")
+    p.add_argument("--method", default="act")
+    p.add_argument("--preset", default="cpu")
+    p.add_argument("--minutes", type=float, default=20.0, help="training-time budget")
+    p.add_argument("--eval-every-min", type=float, default=5.0)
+    p.add_argument("--eval-episodes", type=int, default=10, help="held-out episodes per periodic evaluation")
+    p.add_argument("--final-episodes", type=int, default=20, help="held-out and training episodes at the end")
+    p.add_argument("--temporal-ensemble", type=float, default=None, help="evaluate with ensembling (m)")
+    p.add_argument("--label", required=True)
+    p.add_argument("--out", type=Path, default=Path("outputs/learning"))
+    p.add_argument("--seed", type=int, default=0)
+    return p.parse_known_args()
+
+
+def base_config(args, overrides: list[str], out: Path, steps: int) -> TrainConfig:
+    cfg = TrainConfig(
+        datasets=args.dataset,
+        method=args.method,
+        preset=args.preset,
+        steps=steps,
+        seed=args.seed,
+        out=str(out),
+        progress=False,
+        log_every=10,
+        save_every=10**9,
+        val_every=10**9,
+    )
+    return apply_overrides(cfg, overrides)
+
+
+def step_time(args, overrides: list[str], run_root: Path) -> float:
+    """Seconds per training step, from steps 10–40 of a throwaway run with the same settings."""
+    calib = run_root / "calibration"
+    shutil.rmtree(calib, ignore_errors=True)
+    train(base_config(args, overrides, calib, steps=40))
+    times = {r["step"]: r["train_time_s"] for r in read_metrics(calib) if r["split"] == "train"}
+    shutil.rmtree(calib, ignore_errors=True)
+    return (times[40] - times[10]) / 30
+
+
+def main() -> None:
+    if "--table" in sys.argv:
+        print(table(Path(sys.argv[sys.argv.index("--table") + 1])))
+        return
+    args, overrides = parse()
+    run_root = args.out / args.label
+    shutil.rmtree(run_root, ignore_errors=True)
+    run_root.mkdir(parents=True)
+    seconds = step_time(args, overrides, run_root)
+    steps = max(1, round(args.minutes * 60 / seconds))
+    eval_every = max(1, round(args.eval_every_min * 60 / seconds))
+    print(
+        f"[{args.label}] {seconds * 1e3:.0f} ms/step → {steps} steps in {args.minutes} min, "
+        f"evaluating every {eval_every} steps",
+        flush=True,
+    )
+    cfg = base_config(args, overrides, run_root / "run", steps)
+    cfg.eval_every, cfg.eval_episodes, cfg.val_every = eval_every, args.eval_episodes, eval_every
+    cfg.eval_task = "sorting"
+    cfg.save_every = steps
+    tic = time.perf_counter()
+    train(cfg)
+    wall = time.perf_counter() - tic
+    records = read_metrics(run_root / "run")
+    curve = [
+        {
+            "step": r["step"],
+            "minutes": r["train_time_s"] / 60,
+            "grasp_rate": r["grasp_rate"],
+            "success_rate": r["success_rate"],
+            "mean_score": r["mean_score"],
+            "closing_mm": r.get("median_closing_error_mm"),
+        }
+        for r in records
+        if r["split"] == "eval"
+    ]
+    val = [r for r in records if r["split"] == "val"]
+    policy = load_policy(resolve_policy_dir(run_root / "run"))
+    te = args.temporal_ensemble
+    held = evaluate_policy(
+        policy, "sorting", split="eval", episodes=args.final_episodes, seed=1000, progress=False, temporal_ensemble=te
+    )
+    seen = evaluate_policy(
+        policy,
+        "sorting",
+        split="train",
+        configs=[c.id for c in get_task("sorting").spread_configurations("train", args.final_episodes)],
+        seed=2000,
+        progress=False,
+        temporal_ensemble=te,
+    )
+    result = {
+        "label": args.label,
+        "method": args.method,
+        "overrides": overrides,
+        "step_ms": seconds * 1e3,
+        "steps": steps,
+        "minutes": args.minutes,
+        "wall_s": wall,
+        "curve": curve,
+        "val_l1": val[-1].get("l1_loss") if val else None,
+        "temporal_ensemble": te,
+        "held_out": held.summary(),
+        "train_configs": seen.summary(),
+    }
+    with (args.out / "results.jsonl").open("a") as f:
+        f.write(json.dumps(result) + "\n")
+    print(f"{'minutes':>8}{'step':>7}{'grasp':>7}{'success':>9}{'score':>7}{'closing mm':>12}")
+    for c in curve:
+        mm = "-" if c["closing_mm"] is None else f"{c['closing_mm']:.1f}"
+        print(
+            f"{c['minutes']:>8.1f}{c['step']:>7}{c['grasp_rate']:>7.0%}{c['success_rate']:>9.0%}"
+            f"{c['mean_score']:>7.2f}{mm:>12}"
+        )
+    for name, r in (("held-out", held), ("train-configs", seen)):
+        mm = r.median_closing_error_mm
+        print(
+            f"[{args.label}] final {name}: grasp {r.grasp_rate:.0%} success {r.success_rate:.0%} "
+            f"score {r.mean_score:.2f}/3 closing {'-' if mm is None else f'{mm:.1f} mm'} "
+            f"({r.n_episodes} episodes)"
+        )
+    print(f"[{args.label}] val L1 {result['val_l1']}, wall {wall / 60:.1f} min", flush=True)
+
+
+if __name__ == "__main__":
+    main()
