@@ -45,7 +45,9 @@ def table(path: Path) -> str:
                 f"{part['grasp_rate']:.0%}, {part['success_rate']:.0%}, {part['mean_score']:.2f}, "
                 f"{'-' if mm is None else f'{mm:.0f}'}"
             )
-        rows.append(f"| {r['label']} | {r['step_ms']:.0f} | {r['steps']} | {curve} | {cells[0]} | {cells[1]} |")
+        last = r["curve"][-1] if r["curve"] else None  # measured in the run itself, not the calibration
+        ms = last["minutes"] * 60e3 / last["step"] if last else r["step_ms"]
+        rows.append(f"| {r['label']} | {ms:.0f} | {r['steps']} | {curve} | {cells[0]} | {cells[1]} |")
     return "\n".join(rows)
 
 

@@ -125,3 +125,47 @@ def test_parameter_counts_match_the_paper_within_one_percent():
     for task, methods in PAPER_PARAMETER_COUNTS.items():
         for method, reference in methods.items():
             assert abs(table[task][method] - reference) / reference < 0.01, (task, method, table[task][method])
+
+
+def test_identity_projection_init_starts_as_the_plain_encoder_layer():
+    torch.manual_seed(0)
+    policy = tiny_policy("conceptact", concept_proj_init="identity").eval()
+    layer = policy.model.concept_layer
+    x = torch.randn(2, 6, 32)
+    y, _ = layer(x)
+    torch.testing.assert_close(y, layer.base(x))  # Y = [I 0 … 0][X; o] = X, the base layer's output
+    with pytest.raises(ValueError, match="concept_proj_init='eye'"):
+        tiny_policy("conceptact", concept_proj_init="eye")
+
+
+def test_identity_projection_blocks_get_gradient():
+    policy = tiny_policy("conceptact", concept_proj_init="identity")
+    loss, _ = policy(synthetic_batch(policy.config, schema=SCHEMA))
+    loss.backward()
+    grad = policy.model.concept_layer.proj.weight.grad  # (D, (K+1)·D)
+    assert grad[:, 32:].abs().sum() > 0  # the concept outputs' blocks learn from the first step
+
+
+def test_cpu_preset_concept_fields_do_not_reach_plain_act():
+    from conceptact.policies import make_config
+    from conceptact.policies.act.configuration_act import PRESETS
+
+    PRESETS["_test"] = {"concept_proj_init": "identity", "dim_model": 64, "n_heads": 4}
+    try:
+        assert make_config("act", "_test", pretrained_backbone=False).dim_model == 64
+        assert make_config("conceptact", "_test", concept_schema=SCHEMA).concept_proj_init == "identity"
+        with pytest.raises(TypeError, match="concept_proj_init"):
+            make_config("act", "_test", concept_proj_init="identity")  # an explicit override is not filtered
+    finally:
+        del PRESETS["_test"]
+
+
+def test_chunk_execution_override_turns_off_the_presets_ensembling():
+    from conceptact.policies import make_config
+
+    ensembled = make_config("act", "cpu")
+    assert ensembled.temporal_ensemble_coeff == 0.01 and ensembled.n_action_steps == 1
+    chunked = make_config("act", "cpu", n_action_steps=5)
+    assert chunked.n_action_steps == 5 and chunked.temporal_ensemble_coeff is None
+    with pytest.raises(ValueError, match="needs n_action_steps=1"):  # both asked for explicitly: a conflict
+        make_config("act", "cpu", n_action_steps=5, temporal_ensemble_coeff=0.01)

@@ -183,8 +183,14 @@ def test_learning_rate_schedules():
     assert lr_factor(60, cosine) == pytest.approx(0.5)
     assert lr_factor(110, cosine) == pytest.approx(0.0, abs=1e-12)
     assert lr_factor(500, cosine) == pytest.approx(0.0, abs=1e-12)  # past the end (longer resume): stays at 0
-    constant = TrainConfig(steps=110, warmup_steps=0)
+    constant = TrainConfig(steps=110, warmup_steps=0, lr_schedule="constant")
     assert {lr_factor(s, constant) for s in (0, 55, 109)} == {1.0}
+    # Fields left at None take the preset's value, and the saved config records it.
+    assert (TrainConfig(preset="cpu").lr_schedule, TrainConfig(preset="cpu").warmup_steps) == ("cosine", 100)
+    assert (TrainConfig(preset="paper").lr_schedule, TrainConfig(preset="paper").warmup_steps) == ("constant", 0)
+    assert TrainConfig.from_dict(TrainConfig(preset="cpu").to_dict()).lr_schedule == "cosine"
+    with pytest.raises(ValueError, match="preset='gpu'"):
+        TrainConfig(preset="gpu")
     with pytest.raises(ValueError, match="lr_schedule='linear'"):
         TrainConfig(lr_schedule="linear")
     with pytest.raises(ValueError, match="precision='fp16'"):

@@ -28,7 +28,7 @@ class DemoConfig:
     out: str = "demo_output"
     task: str = "sorting"
     episodes_per_config: int = 2  # 40 training configurations × 2 = 80 demonstrations
-    steps: int = 1200  # per method: 1400 took 30.1 min in all on 2 cores; 1200 keeps it under 30 (README)
+    steps: int = 4000  # per method: ≈ 9–11 min each at the cpu preset (docs/learning.md, README)
     batch_size: int = 8
     methods: tuple[str, ...] = ("act", "conceptact")
     eval_episodes: int | None = 20  # held-out episodes, round-robin (sorting: 10 configurations × 2); None: 1 each

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -32,7 +33,12 @@ def make_config(method: str, preset: str = "paper", **overrides: Any) -> ACTConf
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; expected one of {sorted(PRESETS)}")
     config_cls, _ = _entry(method)
-    values = {**PRESETS[preset], **overrides}
+    # A preset may set method-specific fields (e.g. ConceptACT's); other methods skip those. Overrides are
+    # not filtered, so a misspelt field still fails.
+    known = {f.name for f in dataclasses.fields(config_cls)}
+    values = {**{k: v for k, v in PRESETS[preset].items() if k in known}, **overrides}
+    if int(overrides.get("n_action_steps", 1)) != 1 and "temporal_ensemble_coeff" not in overrides:
+        values["temporal_ensemble_coeff"] = None  # chunk execution asked for: the preset's ensembling yields
     if method not in CONCEPT_METHODS:
         values.pop("concept_schema", None)  # plain ACT ignores concepts rather than failing on them
     return config_cls(**values)

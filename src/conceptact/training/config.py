@@ -18,7 +18,7 @@ PRECISIONS = ("auto", "fp32", "bf16")
 # policies/act/configuration_act.py). `paper`: ACT's constant rate; `cpu`: see docs/learning.md.
 TRAIN_PRESETS: dict[str, dict[str, Any]] = {
     "paper": {"lr_schedule": "constant", "warmup_steps": 0},
-    "cpu": {"lr_schedule": "constant", "warmup_steps": 0},
+    "cpu": {"lr_schedule": "cosine", "warmup_steps": 100},
 }
 
 

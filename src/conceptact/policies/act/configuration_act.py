@@ -118,24 +118,36 @@ class ACTConfig:
         return dataclasses.replace(self, **changes)
 
 
-# Presets are overrides on top of the dataclass defaults (which are the `paper` preset).
-# `cpu`: sized so the simulated tasks train on 2 CPU cores in tens of minutes. ImageNet weights can't be
-# downloaded offline, so the backbone trains from scratch at the main learning rate, with GroupNorm in
-# place of frozen batch norm (frozen statistics of a random network normalise nothing); d=256 / ff 1024 cut a
-# step to ≈ 40 % of the paper model (the random-init ResNet-18 dominates at 96×128); chunk 20 (0.67 s at 30 Hz)
-# matches the short simulated episodes and keeps the decoder cheap; 2 VAE layers suffice for a 6-D action.
+# Presets are overrides on top of the dataclass defaults (which are the `paper` preset); a preset field a
+# method lacks (ConceptACT's `concept_proj_init` for ACT) is skipped for that method.
+# `cpu`: learns the simulated sorting task on 2 CPU cores in minutes (every choice is measured in
+# docs/learning.md; the trainer's side, cosine decay after 100 warm-up steps, is training/config.py's):
+# - vision_backbone=cnn: ImageNet weights can't be downloaded offline, and from random init a 5-layer
+#   GroupNorm CNN gives ResNet-18's 3×4 feature map at a third of its step time (139 vs 444 ms);
+# - backbone_norm=group_norm only matters if vision_backbone is overridden to a ResNet (frozen batch norm of
+#   a random network normalises nothing);
+# - d=256 / ff 1024 / 2 VAE layers: the paper model's width is not what limits learning in minutes;
+# - chunk 20 (0.67 s at 30 Hz), executed with temporal ensembling (m = 0.01, queried every step): executing
+#   chunks open loop carried the approach's error into the close (same weights: 70 % → 100 % grasp);
+# - dropout 0: nothing to regularise after a few passes over the data, and its sampling cost 9 % of a step;
+# - lr 3e-4 for backbone and transformer alike (the backbone trains from scratch too);
+# - concept_proj_init=identity (ConceptACT): its concept layer starts as the plain encoder layer.
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "cpu": {
         "pretrained_backbone": False,
+        "vision_backbone": "cnn",
         "backbone_norm": "group_norm",
         "dim_model": 256,
         "n_heads": 8,
         "dim_feedforward": 1024,
         "n_vae_encoder_layers": 2,
         "chunk_size": 20,
-        "n_action_steps": 20,
-        "lr": 1e-4,
-        "lr_backbone": 1e-4,
+        "n_action_steps": 1,
+        "temporal_ensemble_coeff": 0.01,
+        "dropout": 0.0,
+        "lr": 3e-4,
+        "lr_backbone": 3e-4,
+        "concept_proj_init": "identity",
     },
 }

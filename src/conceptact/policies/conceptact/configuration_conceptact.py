@@ -25,9 +25,17 @@ class ConceptACTConfig(ConceptConfigMixin, ACTConfig):
     # its entries lie in [0, 1], so the `paper` loss can never approach 0).
     concept_loss: ConceptLossKind = "paper"
     label_smoothing: float = 0.1  # ε
+    # Initial W of Y = W [X; o^(1); …; o^(K)]. `xavier`: like the other encoder matrices (the paper says
+    # nothing). `identity`: W = [I 0 … 0], so the layer starts as the plain encoder layer and the decoder
+    # first sees what ACT's would; the concept outputs enter as W's other blocks learn (docs/learning.md).
+    concept_proj_init: Literal["xavier", "identity"] = "xavier"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._validate_concepts()
         if self.concept_loss not in ("paper", "nll"):
             raise ValueError(f"{type(self).__name__}.concept_loss={self.concept_loss!r}: expected 'paper' or 'nll'")
+        if self.concept_proj_init not in ("xavier", "identity"):
+            raise ValueError(
+                f"{type(self).__name__}.concept_proj_init={self.concept_proj_init!r}: expected 'xavier' or 'identity'"
+            )

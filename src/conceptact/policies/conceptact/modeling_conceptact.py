@@ -60,6 +60,15 @@ class ConceptACT(ACT):
     def _transformer_modules(self) -> list[nn.Module]:
         return [*super()._transformer_modules(), self.concept_layer]  # the concept layer is the last encoder layer
 
+    def _reset_transformer_parameters(self) -> None:
+        super()._reset_transformer_parameters()
+        if self.config.concept_proj_init == "identity":
+            proj, D = self.concept_layer.proj, self.config.dim_model
+            with torch.no_grad():
+                proj.weight.zero_()
+                proj.weight[:, :D].copy_(torch.eye(D))  # (D, (K+1)·D): Y = X at the start
+                proj.bias.zero_()
+
     def encode(self, tokens: Tensor, pos: Tensor, want_concepts: bool) -> tuple[Tensor, dict[str, list[Tensor]]]:
         x = self.encoder(tokens, pos=pos)
         y, attention = self.concept_layer(x, pos)  # (B, S, D), K × (B, S, C_j)
