@@ -134,26 +134,10 @@ def test_sampler_is_a_function_of_step():
 
 @pytest.mark.parametrize("method", ["conceptact", "act"])  # plain ACT has no concept schema of its own
 def test_periodic_simulation_eval_is_logged(tmp_path, method):
-    from conceptact.cli.main import main
+    from conceptact.sim.collect import collect_demonstrations
 
     ds = tmp_path / "ds"
-    assert (
-        main(
-            [
-                "collect",
-                "--task",
-                "sorting",
-                "--configs",
-                "cube-green-1",
-                "--out",
-                str(ds),
-                "--no-progress",
-                "--video-codec",
-                "h264",
-            ]
-        )
-        == 0
-    )
+    collect_demonstrations("sorting", ds, configs=["cube-green-1"], video_codec="h264", progress=False)
     cfg = tiny_config(
         ds,
         tmp_path / "run",

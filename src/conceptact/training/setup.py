@@ -108,5 +108,11 @@ def build_run_data(
             datasets, config.chunk_size, episodes=val_eps, image_size=size, concept_schema=schema
         )
     return RunData(
-        datasets, train_ds, val_ds, train_eps, val_eps, schema, combined_stats(datasets, keys=[OBS_STATE, ACTION])
+        datasets,
+        train_ds,
+        val_ds,
+        train_eps,
+        val_eps,
+        dataset_schema(datasets),  # the data's concepts, also for a plain-ACT run (tells the task apart)
+        combined_stats(datasets, keys=[OBS_STATE, ACTION]),
     )

@@ -34,15 +34,9 @@ from conceptact.training.distributed import (
     pick_device,
     shutdown,
 )
-from conceptact.training.logger import METRICS_FILE, MetricsLogger
+from conceptact.training.logger import METRICS_FILE, MetricsLogger, read_metrics
 from conceptact.training.sampler import StepBatchSampler
-from conceptact.training.setup import (
-    build_run_data,
-    check_compatible,
-    dataset_schema,
-    open_datasets,
-    resolve_policy_config,
-)
+from conceptact.training.setup import build_run_data, check_compatible, open_datasets, resolve_policy_config
 
 
 @dataclass
@@ -195,7 +189,7 @@ def validate(policy, dataset, cfg: TrainConfig, device: torch.device) -> dict:
 def evaluate_in_sim(policy, cfg: TrainConfig, data) -> dict:
     from conceptact.evaluation import evaluate_policy
 
-    task = cfg.eval_task or infer_task(dataset_schema(data.datasets))  # the data's concepts, even for plain ACT
+    task = cfg.eval_task or infer_task(data.schema)
     result = evaluate_policy(
         policy,
         task,
@@ -251,7 +245,6 @@ def _truncate_metrics(path: Path, step: int) -> float:
     """
     if not path.is_file():
         return 0.0
-    records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    keep = [r for r in records if r["step"] <= step]
+    keep = [r for r in read_metrics(path.parent) if r["step"] <= step]
     atomic_write_bytes(path, "".join(json.dumps(r) + "\n" for r in keep).encode())
     return max((float(r.get("train_time_s", 0.0)) for r in keep), default=0.0)
