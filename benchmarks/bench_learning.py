@@ -11,6 +11,10 @@ budget). Every ``--eval-every-min`` it rolls out ``--eval-episodes`` held-out ep
 evaluates the final checkpoint on ``--final-episodes`` held-out episodes (round-robin over the 10 held-out
 configurations) and as many training-configuration episodes, and prints grasp / success / score vs minutes
 and the median hand error at closing. One JSON line per run is appended to ``OUT/results.jsonl``.
+
+``--steps N`` fixes the number of steps instead (the calibration then only sets the evaluation interval).
+Two runs can share the machine, each on one core, as ``conceptact demo`` runs its methods: start both with
+``CONCEPTACT_PROCESSES=2`` (``conceptact/workers.py``); compare them by steps, not minutes.
 """
 
 import argparse
@@ -57,6 +61,7 @@ def parse() -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--method", default="act")
     p.add_argument("--preset", default="cpu")
     p.add_argument("--minutes", type=float, default=20.0, help="training-time budget")
+    p.add_argument("--steps", type=int, default=None, help="train this many steps instead (no calibration)")
     p.add_argument("--eval-every-min", type=float, default=5.0)
     p.add_argument("--eval-episodes", type=int, default=10, help="held-out episodes per periodic evaluation")
     p.add_argument("--final-episodes", type=int, default=20, help="held-out and training episodes at the end")
@@ -102,7 +107,7 @@ def main() -> None:
     shutil.rmtree(run_root, ignore_errors=True)
     run_root.mkdir(parents=True)
     seconds = step_time(args, overrides, run_root)
-    steps = max(1, round(args.minutes * 60 / seconds))
+    steps = args.steps or max(1, round(args.minutes * 60 / seconds))
     eval_every = max(1, round(args.eval_every_min * 60 / seconds))
     print(
         f"[{args.label}] {seconds * 1e3:.0f} ms/step → {steps} steps in {args.minutes} min, "

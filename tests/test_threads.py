@@ -46,3 +46,9 @@ def test_importing_the_package_applies_the_policy(extra, expected):
     if expected == "PASSIVE 1" and (os.cpu_count() or 1) > 2:
         expected = f"PASSIVE {len(os.sched_getaffinity(0)) // 2}"
     assert out.stdout.strip() == expected
+
+
+def test_an_empty_setting_counts_as_unset():
+    # libgomp ignores OMP_NUM_THREADS="" and would start one spinning thread per core in every worker.
+    env = {PROCESSES_VAR: "2", "OMP_NUM_THREADS": " "}
+    assert configure(env, cores=2) == {"OMP_WAIT_POLICY": "PASSIVE", "OMP_NUM_THREADS": "1"}

@@ -38,13 +38,18 @@ def thread_settings(cores: int, processes: int) -> dict[str, str]:
     return {"OMP_WAIT_POLICY": "PASSIVE", "OMP_NUM_THREADS": str(max(1, cores // processes))}
 
 
+def available_cores() -> int:
+    """Cores this process may run on (its affinity mask, which containers and ``taskset`` narrow)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
 def configure(env: MutableMapping[str, str] = os.environ, cores: int | None = None) -> dict[str, str]:
     """Apply :func:`thread_settings` to ``env`` without overriding what is already set; returns what it set."""
     if cores is None:
-        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+        cores = available_cores()
     applied = {}
     for key, value in thread_settings(cores, processes_sharing(env)).items():
-        if key not in env:
+        if not env.get(key, "").strip():  # an empty value is unset to libgomp too (it warns and ignores it)
             env[key] = value
             applied[key] = value
     return applied

@@ -163,3 +163,40 @@ def test_group_norm_backbone_for_random_init():
         ResNetBackbone("resnet18", pretrained=True, norm="group_norm")
     with pytest.raises(ValueError, match="backbone_norm='layer'"):
         ResNetBackbone("resnet18", pretrained=False, norm="layer")
+
+
+def test_random_shift_translates_each_image_by_its_own_offset():
+    from conceptact.policies.common.augment import random_shift
+
+    images = torch.arange(4 * 3 * 32 * 40, dtype=torch.float32).reshape(4, 3, 32, 40)
+    assert random_shift(images, 0) is images
+    torch.manual_seed(0)
+    shifted = random_shift(images, 3)
+    assert shifted.shape == images.shape
+    offsets = set()
+    for i in range(4):
+        # Find the offset: the interior of the shifted image is the original moved by (oy, ox).
+        found = [
+            (oy, ox)
+            for oy in range(-3, 4)
+            for ox in range(-3, 4)
+            if torch.equal(shifted[i, :, 3:-3, 3:-3], images[i, :, 3 + oy : 29 + oy, 3 + ox : 37 + ox])
+        ]
+        assert len(found) == 1
+        offsets.add(found[0])
+    assert len(offsets) > 1  # not one offset for the whole batch
+
+
+def test_image_shift_applies_in_training_only():
+    policy = tiny_policy("act", image_shift=2, use_vae=False)
+    batch = synthetic_batch(policy.config)
+    obs = {k: v for k, v in batch.items() if k.startswith("observation.")}
+    policy.eval()
+    assert torch.equal(policy.predict_chunk(obs), policy.predict_chunk(obs))  # deployment sees the real image
+    losses = {_loss(policy, batch, seed).item() for seed in range(3)}
+    assert len(losses) == 3  # each training forward draws new shifts
+    plain = tiny_policy("act", use_vae=False)
+    plain.load_state_dict(policy.state_dict())
+    assert len({_loss(plain, batch, seed).item() for seed in range(3)}) == 1
+    with pytest.raises(ValueError, match="image_shift=40"):
+        tiny_policy("act", image_shift=40)

@@ -169,3 +169,29 @@ def test_chunk_execution_override_turns_off_the_presets_ensembling():
     assert chunked.n_action_steps == 5 and chunked.temporal_ensemble_coeff is None
     with pytest.raises(ValueError, match="needs n_action_steps=1"):  # both asked for explicitly: a conflict
         make_config("act", "cpu", n_action_steps=5, temporal_ensemble_coeff=0.01)
+
+
+def test_cpu_preset_lowers_the_concept_weight_of_concept_methods_only():
+    from conceptact.policies import make_config
+
+    for method in ("conceptact", "conceptact-heads"):
+        assert make_config(method, "cpu", concept_schema=SCHEMA).concept_weight == 0.05
+        assert make_config(method, "paper", concept_schema=SCHEMA).concept_weight == 0.2  # the paper's λ
+        assert make_config(method, "cpu", concept_schema=SCHEMA, concept_weight=0.2).concept_weight == 0.2
+    assert not hasattr(make_config("act", "cpu"), "concept_weight")
+
+
+@pytest.mark.parametrize("pre_norm", [True, False])
+def test_memory_is_normalised_after_the_concept_layer_in_either_norm_placement(pre_norm):
+    torch.manual_seed(0)
+    policy = tiny_policy("conceptact", pre_norm=pre_norm, concept_proj_init="xavier").eval()
+    model = policy.model
+    assert isinstance(model.encoder.norm, torch.nn.Identity)  # no norm between the standard layers and it
+    tokens = 3.0 * torch.randn(2, 6, 32) + 1.0
+    memory, _ = model.encode(tokens, torch.zeros_like(tokens), want_concepts=False)
+    if pre_norm:  # the stack's final LayerNorm acts on what the decoder reads
+        torch.testing.assert_close(memory.mean(-1), torch.zeros(2, 6), atol=1e-5, rtol=0)
+        torch.testing.assert_close(memory.std(-1, unbiased=False), torch.ones(2, 6), atol=1e-3, rtol=0)
+    else:  # post-norm layers end normalised themselves; the projection's output is the memory as is
+        y, _ = model.concept_layer(model.encoder(tokens, pos=torch.zeros_like(tokens)), torch.zeros_like(tokens))
+        torch.testing.assert_close(memory, y)

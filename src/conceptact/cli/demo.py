@@ -10,6 +10,12 @@ def register(sub) -> None:
     p.add_argument("--episodes-per-config", type=int, default=None, help="demonstrations per training configuration")
     p.add_argument("--methods", nargs="+", default=None, help="default: act conceptact")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="processes running methods side by side (default: one per method, up to the cores)",
+    )
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
@@ -17,7 +23,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from conceptact.experiments.demo import DemoConfig, format_table, run_demo
 
-    values = {"out": args.out, "seed": args.seed, "progress": not args.no_progress}
+    values = {"out": args.out, "seed": args.seed, "progress": not args.no_progress, "workers": args.workers}
     if args.steps is not None:
         values["steps"] = args.steps
     if args.episodes_per_config is not None:

@@ -17,10 +17,11 @@ from __future__ import annotations
 import json
 import shutil
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from conceptact.policies.common.pretrained import atomic_write_bytes
+from conceptact.workers import map_in_processes, worker_count
 
 
 @dataclass
@@ -28,8 +29,12 @@ class DemoConfig:
     out: str = "demo_output"
     task: str = "sorting"
     episodes_per_config: int = 2  # 40 training configurations × 2 = 80 demonstrations
-    steps: int = 4000  # per method: ≈ 9–11 min each at the cpu preset (docs/learning.md, README)
+    steps: int = 5000  # per method, the methods side by side: ≈ 15–17 min (docs/learning.md, README)
     batch_size: int = 8
+    # Train on every demonstration: the held-out *configurations* measure generalisation. A random 20 %
+    # validation split left 3 of the 40 configurations out of training entirely (docs/learning.md: ACT's
+    # held-out grasp rate 60 % → 95 %, ConceptACT's 80 % → 95 % with all 80 episodes).
+    holdout: float = 0.0
     methods: tuple[str, ...] = ("act", "conceptact")
     eval_episodes: int | None = 20  # held-out episodes, round-robin (sorting: 10 configurations × 2); None: 1 each
     train_eval_episodes: int = 20  # in-distribution comparison: training configurations spread over the split
@@ -37,12 +42,15 @@ class DemoConfig:
     seed: int = 0
     configs: tuple[str, ...] | None = None  # training configurations to collect (None: the whole train split)
     eval_max_steps: int | None = None  # shorter rollouts (smoke tests); None: the task's limit
+    workers: int | None = None  # processes training/evaluating methods side by side (None: one per method ≤ cores)
     progress: bool = True
     policy: dict = field(default_factory=dict)  # policy overrides (tests shrink the model)
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.episodes_per_config < 1:
             raise ValueError("DemoConfig: steps and episodes_per_config must be ≥ 1")
+        if self.workers is not None and self.workers < 1:
+            raise ValueError(f"DemoConfig: workers={self.workers}, expected ≥ 1 (or None: one per method)")
 
 
 def run_demo(cfg: DemoConfig) -> dict:
@@ -50,16 +58,58 @@ def run_demo(cfg: DemoConfig) -> dict:
     out = Path(cfg.out)
     dataset = collect_dataset(cfg, out / "dataset")
     report = out / "report"
-    results, curves = {}, {}
-    for method in cfg.methods:
-        run_dir = train_method(cfg, method, dataset, out / "runs" / method)
-        results[method], curves[method] = evaluate_method(cfg, method, run_dir, report)
+    workers = worker_count(len(cfg.methods), cfg.workers)
+    jobs = [(cfg, method, dataset, out, workers > 1) for method in cfg.methods]
+    if workers > 1:
+        print(f"training and evaluating {', '.join(cfg.methods)} side by side in {workers} processes", flush=True)
+    progress = _StepProgress(cfg, out) if workers > 1 and cfg.progress else None
+    try:
+        outcomes = map_in_processes(_method_job, jobs, workers, on_wait=progress and progress.update)
+    finally:
+        if progress is not None:
+            progress.close()
+    results = {m: r for m, (r, _) in zip(cfg.methods, outcomes)}
+    curves = {m: c for m, (_, c) in zip(cfg.methods, outcomes)}
     from conceptact.experiments.plots import plot_training_curves
 
     plot_training_curves(curves, report / "training_curves.png")
     summary = {"methods": results, "wall_time_s": round(time.perf_counter() - start, 1), "config": asdict(cfg)}
     atomic_write_bytes(report / "summary.json", json.dumps(summary, indent=2).encode())
     return summary
+
+
+def _method_job(job: tuple) -> tuple[dict, list[dict]]:
+    """Train one method and evaluate it (a worker's whole share of the demo)."""
+    cfg, method, dataset, out, in_worker = job
+    if in_worker:
+        cfg = replace(cfg, progress=False)  # the parent shows one bar for all workers
+    run_dir = train_method(cfg, method, dataset, out / "runs" / method)
+    return evaluate_method(cfg, method, run_dir, out / "report")
+
+
+class _StepProgress:
+    """One bar over the training steps of every worker's run, read from their metrics.jsonl."""
+
+    def __init__(self, cfg: DemoConfig, out: Path):
+        from tqdm import tqdm
+
+        self.runs = [out / "runs" / m for m in cfg.methods]
+        self.bar = tqdm(total=cfg.steps * len(cfg.methods), unit="step", desc="training", dynamic_ncols=True)
+
+    def update(self) -> None:
+        from conceptact.training.logger import read_metrics
+
+        done = 0
+        for run in self.runs:
+            try:
+                steps = [r["step"] for r in read_metrics(run) if r.get("split") == "train"]
+            except (FileNotFoundError, ValueError):
+                steps = []  # not started yet, or a line being written
+            done += max(steps, default=0)
+        self.bar.update(done - self.bar.n)
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 def collect_dataset(cfg: DemoConfig, path: Path) -> Path:
@@ -104,6 +154,7 @@ def train_method(cfg: DemoConfig, method: str, dataset: Path, run_dir: Path) -> 
         preset="cpu",
         steps=cfg.steps,
         batch_size=cfg.batch_size,
+        holdout=cfg.holdout,
         seed=cfg.seed,
         out=str(run_dir),
         policy=dict(cfg.policy),
@@ -112,11 +163,12 @@ def train_method(cfg: DemoConfig, method: str, dataset: Path, run_dir: Path) -> 
         save_every=cfg.steps,
         progress=cfg.progress,
     )
-    print(f"training {method} for {cfg.steps} steps (batch {cfg.batch_size}) → {run_dir}")
+    print(f"training {method} for {cfg.steps} steps (batch {cfg.batch_size}) → {run_dir}", flush=True)
     result = train(tcfg)
     print(
         f"  {method}: final loss {result.last_metrics.get('loss', float('nan')):.3f}, "
-        f"{result.samples_per_s:.1f} samples/s"
+        f"{result.samples_per_s:.1f} samples/s",
+        flush=True,
     )
     return run_dir
 
@@ -149,6 +201,12 @@ def evaluate_method(cfg: DemoConfig, method: str, run_dir: Path, report: Path) -
     )
     atomic_write_bytes(report / f"eval_{method}.json", json.dumps(held_out.to_dict(), indent=2).encode())
     atomic_write_bytes(report / f"eval_{method}_train_configs.json", json.dumps(in_dist.to_dict(), indent=2).encode())
+    print(
+        f"  {method}: held-out grasp {held_out.grasp_rate:.0%}, success {held_out.success_rate:.0%} "
+        f"({held_out.n_episodes} episodes); training configurations grasp {in_dist.grasp_rate:.0%}, "
+        f"success {in_dist.success_rate:.0%}",
+        flush=True,
+    )
     return {**held_out.summary(), "train_configs": in_dist.summary()}, read_metrics(run_dir)
 
 

@@ -29,6 +29,7 @@ class ACTConfig:
     pretrained_backbone: bool = True  # ImageNet-1K V1; fails loudly offline (set False to train from scratch)
     backbone_norm: str = "frozen_bn"  # frozen_bn (ACT) | group_norm (for random init; see common/backbone.py)
     backbone_channels: tuple[int, ...] = (32, 64, 128, 256, 256)  # vision_backbone=cnn: one stride-2 layer each
+    image_shift: int = 0  # training only: random shifts of up to ± this many pixels (common/augment.py); 0 = off
 
     # --- transformer (paper: dim 512, 16 heads, ff 3200, 4 encoder / 1 decoder layers) ------------------
     dim_model: int = 512
@@ -93,6 +94,11 @@ class ACTConfig:
             raise ValueError(f"{type(self).__name__}.n_vae_encoder_layers must be ≥ 1 when use_vae is set")
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"{type(self).__name__}.dropout={self.dropout}: expected 0 ≤ dropout < 1")
+        if not 0 <= self.image_shift < min(self.image_size) // 4:
+            raise ValueError(
+                f"{type(self).__name__}.image_shift={self.image_shift}: expected 0 ≤ shift < "
+                f"{min(self.image_size) // 4} (a quarter of the image's shorter side)"
+            )
 
     # --- serialisation -------------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -131,7 +137,10 @@ class ACTConfig:
 #   chunks open loop carried the approach's error into the close (same weights: 70 % → 100 % grasp);
 # - dropout 0: nothing to regularise after a few passes over the data, and its sampling cost 9 % of a step;
 # - lr 3e-4 for backbone and transformer alike (the backbone trains from scratch too);
-# - concept_proj_init=identity (ConceptACT): its concept layer starts as the plain encoder layer.
+# - concept_proj_init=identity (ConceptACT): its concept layer starts as the plain encoder layer;
+# - concept_weight λ = 0.05 (concept methods; the paper's is 0.2): at a budget of a few thousand steps the
+#   concept loss competes with the action loss (ConceptACT, 5000 steps: held-out grasp 80 % at 0.05 against
+#   40 % at 0.2, validation L1 0.122 against 0.142).
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "cpu": {
@@ -149,5 +158,6 @@ PRESETS: dict[str, dict[str, Any]] = {
         "lr": 3e-4,
         "lr_backbone": 3e-4,
         "concept_proj_init": "identity",
+        "concept_weight": 0.05,
     },
 }

@@ -17,6 +17,7 @@ from torch import Tensor, nn
 
 from conceptact.constants import OBS_STATE
 from conceptact.policies.act.configuration_act import ACTConfig
+from conceptact.policies.common.augment import random_shift
 from conceptact.policies.common.backbone import make_backbone
 from conceptact.policies.common.ensembler import TemporalEnsembler
 from conceptact.policies.common.position import sinusoidal_1d, sinusoidal_2d
@@ -65,6 +66,7 @@ class ACTPolicy(nn.Module):
         """Batch from the training dataset → (scalar loss, metrics). L1 is averaged over valid steps only."""
         device = self.device
         state, images = self.processor.observation(batch, device)
+        images = [random_shift(im, self.config.image_shift) for im in images]
         actions, is_pad = self.processor.targets(batch, device)
         out = self.model(state, images, actions, is_pad, want_concepts=True)
         valid = (~is_pad).unsqueeze(-1).float()  # (B, T, 1)
@@ -250,6 +252,7 @@ class ACT(nn.Module):
         )
         self.query_pos = nn.Embedding(c.chunk_size, D)
         self.action_head = nn.Linear(D, c.action_dim)
+        self._position_cache: dict[tuple, Tensor] = {}
         self._reset_transformer_parameters()
 
     def _layer(self) -> EncoderLayer:
@@ -313,13 +316,22 @@ class ACT(nn.Module):
         L = self.config.latent_dim
         return params[:, :L], params[:, L:]
 
+    def _image_positions(self, h: int, w: int, like: Tensor) -> Tensor:
+        """(h·w, D) sinusoidal positions of one feature map, built once per shape, device and dtype: they are
+        constants, and rebuilding them (two `pow`s) cost ≈ 10 % of a one-observation query.
+        """
+        key = (h, w, like.device, like.dtype)
+        if key not in self._position_cache:
+            self._position_cache[key] = sinusoidal_2d(h, w, self.config.dim_model).to(like).flatten(1).T.contiguous()
+        return self._position_cache[key]
+
     def _encoder_inputs(self, z: Tensor, state: Tensor, images: list[Tensor]) -> tuple[Tensor, Tensor]:
         B, D = state.shape[0], self.config.dim_model
         n_cams = len(images)
         feats = self.image_proj(self.backbone(torch.cat(images, dim=0)))  # (N·B, D, h, w), cameras share weights
         h, w = feats.shape[-2:]
         img_tokens = feats.view(n_cams, B, D, h * w).permute(1, 0, 3, 2).reshape(B, n_cams * h * w, D)  # (B, N·hw, D)
-        img_pos = sinusoidal_2d(h, w, D).to(feats).flatten(1).T  # (hw, D)
+        img_pos = self._image_positions(h, w, feats)  # (hw, D)
         img_pos = img_pos.repeat(n_cams, 1)[None].expand(B, -1, -1)  # (B, N·hw, D)
         tokens_1d = torch.stack([self.latent_proj(z), self.state_proj(state)], dim=1)  # (B, 2, D)
         pos_1d = self.token_pos.weight[None].expand(B, -1, -1)  # (B, 2, D)

@@ -55,7 +55,10 @@ class ConceptACT(ACT):
     def _build_encoder(self) -> nn.Module:
         c = self.config
         self.concept_layer = ConceptEncoderLayer(self._layer(), c.dim_model, c.schema.sizes)
-        return Encoder([self._layer() for _ in range(c.n_encoder_layers - 1)], c.dim_model, c.pre_norm)
+        # Pre-norm stacks end with a LayerNorm; the concept layer is the stack's last layer, so that norm
+        # belongs after it (on the memory the decoder reads), not between the standard layers and it.
+        self.memory_norm = nn.LayerNorm(c.dim_model) if c.pre_norm else nn.Identity()
+        return Encoder([self._layer() for _ in range(c.n_encoder_layers - 1)], c.dim_model, pre_norm=False)
 
     def _transformer_modules(self) -> list[nn.Module]:
         return [*super()._transformer_modules(), self.concept_layer]  # the concept layer is the last encoder layer
@@ -73,7 +76,7 @@ class ConceptACT(ACT):
         x = self.encoder(tokens, pos=pos)
         y, attention = self.concept_layer(x, pos)  # (B, S, D), K × (B, S, C_j)
         # Pooling is what the concept loss supervises; it costs nothing next to the layer itself.
-        return y, {"probs": [a.mean(dim=1) for a in attention]}
+        return self.memory_norm(y), {"probs": [a.mean(dim=1) for a in attention]}
 
 
 class ConceptEncoderLayer(nn.Module):

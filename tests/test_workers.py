@@ -1,0 +1,48 @@
+"""Jobs in worker processes: ordered results, each worker told its share of the cores, failures surface."""
+
+import os
+
+import pytest
+
+from conceptact.threads import PROCESSES_VAR, available_cores
+from conceptact.workers import map_in_processes, worker_count
+
+
+def _report(x: int) -> tuple[int, int, str | None, int]:
+    import torch
+
+    return x * x, os.getpid(), os.environ.get(PROCESSES_VAR), torch.get_num_threads()
+
+
+def _fail(x: int) -> int:
+    if x == 1:
+        raise ValueError(f"job {x} failed")
+    return x
+
+
+def test_worker_count_is_one_per_job_up_to_the_cores_or_the_request():
+    cores = available_cores()
+    assert worker_count(1) == 1
+    assert worker_count(100) == cores
+    assert worker_count(5, requested=3) == 3
+    assert worker_count(2, requested=8) == 2
+    with pytest.raises(ValueError, match="workers=0"):
+        worker_count(2, requested=0)
+
+
+def test_jobs_run_in_spawned_workers_that_share_the_cores():
+    results = map_in_processes(_report, [1, 2, 3], workers=2, poll_s=0.1)
+    assert [r[0] for r in results] == [1, 4, 9]  # in the order of the items
+    assert all(pid != os.getpid() for _, pid, _, _ in results)
+    assert {share for _, _, share, _ in results} == {"2"}
+    assert {threads for *_, threads in results} == {max(1, available_cores() // 2)}  # no oversubscription
+    assert os.environ.get(PROCESSES_VAR) is None  # the parent's environment is left as it was
+
+
+def test_one_worker_runs_in_this_process():
+    assert [r[1] for r in map_in_processes(_report, [1, 2], workers=1)] == [os.getpid()] * 2
+
+
+def test_a_failing_job_raises_its_own_error():
+    with pytest.raises(ValueError, match="job 1 failed"):
+        map_in_processes(_fail, [0, 1, 2], workers=2, poll_s=0.1)
