@@ -15,8 +15,8 @@ import subprocess
 import sys
 
 CHILD = r"""
+import conceptact  # first, as the CLI does: it sets the thread policy before torch starts OpenMP
 import sys, time, torch
-import conceptact
 from conceptact.policies import make_config, make_policy
 from conceptact.policies.factory import PAPER_SCHEMAS
 from conceptact.testing import synthetic_batch

@@ -52,3 +52,12 @@ def test_an_empty_setting_counts_as_unset():
     # libgomp ignores OMP_NUM_THREADS="" and would start one spinning thread per core in every worker.
     env = {PROCESSES_VAR: "2", "OMP_NUM_THREADS": " "}
     assert configure(env, cores=2) == {"OMP_WAIT_POLICY": "PASSIVE", "OMP_NUM_THREADS": "1"}
+
+
+def test_the_thread_count_applies_when_torch_was_imported_first():
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "OMP_NUM_THREADS", "LOCAL_WORLD_SIZE")}
+    code = "import torch, conceptact; print(torch.get_num_threads())"
+    out = subprocess.run(
+        [sys.executable, "-c", code], env={**env, PROCESSES_VAR: "2"}, capture_output=True, text=True, check=True
+    )
+    assert int(out.stdout) == max(1, len(os.sched_getaffinity(0)) // 2)

@@ -8,12 +8,13 @@ slower), so each process then gets ``cores // processes`` threads and passive wa
 The number of processes comes from torchrun (``LOCAL_WORLD_SIZE``) or from ``CONCEPTACT_PROCESSES``, which
 the sweep executor and tests that start several workers set for their children. A value the user put in
 the environment always wins. This runs from ``conceptact/__init__.py``, before torch is imported: OpenMP
-reads its variables once, when the runtime starts.
+reads its variables once, when the runtime starts (if torch came first, the thread count is still set).
 """
 
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Mapping, MutableMapping
 
 PROCESSES_VAR = "CONCEPTACT_PROCESSES"
@@ -52,4 +53,8 @@ def configure(env: MutableMapping[str, str] = os.environ, cores: int | None = No
         if not env.get(key, "").strip():  # an empty value is unset to libgomp too (it warns and ignores it)
             env[key] = value
             applied[key] = value
+    if "OMP_NUM_THREADS" in applied and env is os.environ and "torch" in sys.modules:
+        # torch was imported before this package, so OpenMP has read its variables already: the thread
+        # count can still change at run time (the wait policy cannot).
+        sys.modules["torch"].set_num_threads(int(applied["OMP_NUM_THREADS"]))
     return applied
