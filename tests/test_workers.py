@@ -46,3 +46,20 @@ def test_one_worker_runs_in_this_process():
 def test_a_failing_job_raises_its_own_error():
     with pytest.raises(ValueError, match="job 1 failed"):
         map_in_processes(_fail, [0, 1, 2], workers=2, poll_s=0.1)
+
+
+def _slow_or_fail(x: int) -> int:
+    import time
+
+    if x == 0:
+        time.sleep(300)
+    raise RuntimeError(f"job {x} crashed")
+
+
+def test_a_failure_stops_the_other_jobs_at_once():
+    import time
+
+    start = time.perf_counter()
+    with pytest.raises(RuntimeError, match="job 1 crashed"):
+        map_in_processes(_slow_or_fail, [0, 1], workers=2, poll_s=0.1)
+    assert time.perf_counter() - start < 120  # not the 300 s the other job would have taken

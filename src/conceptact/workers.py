@@ -13,7 +13,6 @@ from __future__ import annotations
 import multiprocessing
 import os
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from typing import TypeVar
 
@@ -40,24 +39,33 @@ def map_in_processes(
 ) -> list[R]:
     """``[fn(x) for x in items]``, in ``workers`` spawned processes when ``workers > 1``; results in order.
 
-    ``fn`` must be importable (a module-level function) and its arguments and results picklable. The first
-    job to fail re-raises its exception here, after the jobs still queued are cancelled. ``on_wait`` is
-    called every ``poll_s`` seconds while jobs run (the parent's progress display).
+    ``fn`` must be importable (a module-level function) and its arguments and results picklable. Each job
+    gets a fresh process. The first job to fail stops the others at once (a demo should not train on for
+    twenty minutes before reporting that its other method crashed) and its exception is raised here.
+    ``on_wait`` is called every ``poll_s`` seconds while jobs run (the parent's progress display).
     """
     if workers <= 1:
         return [fn(x) for x in items]
-    with _children_share_cores(workers), ProcessPoolExecutor(workers, mp_context=_spawn()) as pool:
-        futures = [pool.submit(fn, x) for x in items]
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, timeout=poll_s, return_when=FIRST_EXCEPTION)
-            failed = [f for f in done if f.exception() is not None]
-            if failed:
-                pool.shutdown(wait=True, cancel_futures=True)
-                raise failed[0].exception()
-            if on_wait is not None:
-                on_wait()
-        return [f.result() for f in futures]
+    with _children_share_cores(workers):
+        pool = _spawn().Pool(workers, maxtasksperchild=1)
+        try:
+            jobs = [pool.apply_async(fn, (x,)) for x in items]
+            while True:
+                failed = next((j for j in jobs if j.ready() and not j.successful()), None)
+                if failed is not None:
+                    failed.get()  # re-raises the job's own exception; `finally` stops the rest
+                running = [j for j in jobs if not j.ready()]
+                if not running:
+                    break
+                running[0].wait(poll_s)
+                if on_wait is not None:
+                    on_wait()
+            results = [j.get() for j in jobs]
+            pool.close()
+        finally:
+            pool.terminate()
+            pool.join()
+    return results
 
 
 def _spawn() -> multiprocessing.context.BaseContext:
