@@ -3,8 +3,9 @@
 Measured on the 2-core dev machine: one `cpu`-preset training process gains only ≈ 1.3× from its second
 OpenMP thread (ACT 112 ms per step on the demo's data with two threads, ≈ 170 ms with one), while two
 one-thread processes run side by side at their one-thread speed. Two runs in two processes therefore finish
-≈ 1.25× sooner than the same runs one after the other with two threads each, and rollouts (MuJoCo and
-rendering are single-threaded) ≈ 1.7× sooner. Each worker learns of its share through
+≈ 1.25× sooner than the same runs one after the other with two threads each. Rollouts gain more (MuJoCo
+and rendering are single-threaded): 20 held-out episodes of ACT took 110 s alone with two threads and
+103 s on one thread beside ConceptACT's. Each worker learns of its share through
 ``CONCEPTACT_PROCESSES`` (``conceptact/threads.py``), read when the worker imports the package.
 """
 

@@ -59,7 +59,8 @@ def run_demo(cfg: DemoConfig) -> dict:
     dataset = collect_dataset(cfg, out / "dataset")
     report = out / "report"
     workers = worker_count(len(cfg.methods), cfg.workers)
-    jobs = [(cfg, method, dataset, out, workers > 1) for method in cfg.methods]
+    job_cfg = replace(cfg, progress=False) if workers > 1 else cfg  # the parent shows one bar for all workers
+    jobs = [(job_cfg, method, dataset, out) for method in cfg.methods]
     if workers > 1:
         print(f"training and evaluating {', '.join(cfg.methods)} side by side in {workers} processes", flush=True)
     progress = _StepProgress(cfg, out) if workers > 1 and cfg.progress else None
@@ -80,9 +81,7 @@ def run_demo(cfg: DemoConfig) -> dict:
 
 def _method_job(job: tuple) -> tuple[dict, list[dict]]:
     """Train one method and evaluate it (a worker's whole share of the demo)."""
-    cfg, method, dataset, out, in_worker = job
-    if in_worker:
-        cfg = replace(cfg, progress=False)  # the parent shows one bar for all workers
+    cfg, method, dataset, out = job
     run_dir = train_method(cfg, method, dataset, out / "runs" / method)
     return evaluate_method(cfg, method, run_dir, out / "report")
 
