@@ -8,10 +8,10 @@ Run it only when a change is *meant* to alter the arithmetic, and say so in the 
 
 from pathlib import Path
 
-import conceptact  # noqa: F401  (thread policy before torch)
 import torch
 from safetensors.torch import save_file
 
+import conceptact  # noqa: F401  (the thread policy, as the CLI sets it)
 from conceptact.policies import POLICIES
 from tests.policies.numerics_cases import CASES, case_batch, case_policy, run_case
 

@@ -10,12 +10,14 @@ from torch import Tensor
 
 def sinusoidal_1d(num_positions: int, dim: int) -> Tensor:
     """(num_positions, dim) table: sin on even channels, cos on odd ones (Vaswani et al. 2017)."""
-    position = torch.arange(num_positions, dtype=torch.float32)[:, None]  # (N, 1)
-    div = torch.exp(torch.arange(0, dim, 2, dtype=torch.float32) * (-math.log(10000.0) / dim))  # (D/2,)
-    table = torch.zeros(num_positions, dim)
+    # Computed in float64 and rounded once, as the original ACT code (numpy) does: LeRobot stores that
+    # table in its checkpoints, and float32 angles drift by ~1e-5 at position 100.
+    position = torch.arange(num_positions, dtype=torch.float64)[:, None]  # (N, 1)
+    div = 10000.0 ** (-torch.arange(0, dim, 2, dtype=torch.float64) / dim)  # (D/2,)
+    table = torch.zeros(num_positions, dim, dtype=torch.float64)
     table[:, 0::2] = torch.sin(position * div)
     table[:, 1::2] = torch.cos(position * div[: dim // 2])
-    return table
+    return table.float()
 
 
 def sinusoidal_2d(height: int, width: int, dim: int, temperature: float = 10000.0) -> Tensor:
