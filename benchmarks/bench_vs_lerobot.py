@@ -7,15 +7,17 @@ Shape (the issue's): random-init ResNet-18 with frozen batch norm, width 512, ff
 1 decoder / 4 VAE-encoder layers, chunk 100, batch 8, two 96×128 cameras, 6-D state and action, dropout
 0.1. Each implementation runs in its own worker process, imported the way its users import it (ours: the
 package first, which sets the thread policy; LeRobot: as ``lerobot-train`` does), with its own default
-thread settings. The parent alternates them round by round (who goes first alternates too) and prints
-medians and the two ratios.
+thread settings. The parent alternates them round by round (who goes first alternates too; each turn
+starts with one untimed call) and prints medians, quartiles and the ratios.
 
 What is timed is what each library's trainer and evaluator run:
 - training step: ours is ``conceptact.training.trainer.train_step`` (forward with input normalisation,
   backward, clipping, fused AdamW, schedule); LeRobot's is its preprocessor then
   ``lerobot.scripts.lerobot_train.update_policy`` (forward, backward, clipping, its AdamW);
 - control step: ``select_action`` on one observation with ``n_action_steps=1``, so every call queries the
-  network (ours: the policy; LeRobot: preprocessor, policy, postprocessor, as ``lerobot-eval``).
+  network (ours: the policy; LeRobot: preprocessor, policy, postprocessor, as ``lerobot-eval``): once
+  executing the first action (ours decodes only that one; LeRobot the whole chunk), and once with
+  temporal ensembling (coefficient 0.01), which needs the whole chunk from both.
 
 Before timing, the two are checked for identical numerics on one batch with dropout off and the same VAE
 noise: LeRobot's weights are loaded into ours (``conceptact.policies.act.lerobot_format``), and the loss
@@ -77,7 +79,7 @@ class Impl:
         for m in policy.modules():
             if isinstance(m, torch.nn.Dropout):
                 m.p = 0.0
-            if isinstance(m, torch.nn.MultiheadAttention):
+            if isinstance(getattr(m, "dropout", None), float):  # attention modules (torch's and ours)
                 m.dropout = 0.0
         batch = self.load_batch(batch_path)
         noise = load_file(batch_path)["vae_noise"]
@@ -97,6 +99,7 @@ class Impl:
         return {"loss": float(loss.detach()), **terms}
 
     def time_calls(self, fn, n: int) -> list[float]:
+        fn()  # untimed: the first call after the other worker's turn runs slower (caches, wake-up), for both
         times = []
         for _ in range(n):
             start = time.perf_counter()
@@ -141,7 +144,10 @@ class Ours(Impl):
     def train(self, batch, n):
         return self.time_calls(lambda: self._step(batch), n)
 
-    def select(self, obs, n):
+    def select(self, obs, n, ensemble):
+        self.policy.config.temporal_ensemble_coeff = 0.01 if ensemble else None
+        self.policy.reset()
+
         def call():
             self.policy.reset()
             self.policy.select_action(obs)
@@ -212,7 +218,13 @@ class LeRobot(Impl):
     def train(self, batch, n):
         return self.time_calls(lambda: self._step(dict(batch)), n)
 
-    def select(self, obs, n):
+    def select(self, obs, n, ensemble):
+        from lerobot.policies.act.modeling_act import ACTTemporalEnsembler
+
+        self.policy.config.temporal_ensemble_coeff = 0.01 if ensemble else None
+        if ensemble:
+            self.policy.temporal_ensembler = ACTTemporalEnsembler(0.01, self.policy.config.chunk_size)
+
         def call():
             self.policy.reset()
             self.post(self.policy.select_action(self.pre(dict(obs))))
@@ -240,14 +252,15 @@ def worker(kind: str) -> None:
             batch = load_file(cmd["path"])
             obs = {k: v[:1] for k, v in batch.items() if k.startswith("observation.")}
             impl.train(batch, 2)  # warm-up: allocator, first-call dispatch
-            impl.select(obs, 2)
+            impl.select(obs, 2, ensemble=False)
+            impl.select(obs, 2, ensemble=True)
             result = {}
         elif op == "numerics":
             result = impl.numerics(cmd["batch"], cmd["grads"], cmd.get("float64", False))
         elif op == "train":
             result = {"times": impl.train(batch, cmd["n"])}
         elif op == "select":
-            result = {"times": impl.select(obs, cmd["n"])}
+            result = {"times": impl.select(obs, cmd["n"], cmd["ensemble"])}
         elif op == "compare":
             result = compare_gradients(cmd["ours"], cmd["theirs"], cmd["reference"])
         else:
@@ -340,28 +353,31 @@ def main() -> None:
             )
             for w in (theirs, ours):
                 w("load", path=str(tmp / "batch.safetensors"))
-            times = {"ours": {"train": [], "select": []}, "lerobot": {"train": [], "select": []}}
+            times = {k: {"train": [], "select": [], "select_ensembled": []} for k in ("ours", "lerobot")}
             for r in range(args.rounds):
                 order = (ours, theirs) if r % 2 == 0 else (theirs, ours)
                 for w in order:
                     time.sleep(0.5)  # let the other process's OpenMP threads go idle
                     times[w.kind]["train"] += w("train", n=args.steps)["times"]
-                for w in order:
-                    time.sleep(0.5)
-                    times[w.kind]["select"] += w("select", n=args.calls)["times"]
+                for ensemble, key in ((False, "select"), (True, "select_ensembled")):
+                    for w in order:
+                        time.sleep(0.5)
+                        times[w.kind][key] += w("select", n=args.calls, ensemble=ensemble)["times"]
         finally:
             theirs.close()
             ours.close()
 
     med = {k: {op: statistics.median(v) for op, v in d.items()} for k, d in times.items()}
+    quartiles = {k: {op: statistics.quantiles(v, n=4)[::2] for op, v in d.items()} for k, d in times.items()}
     summary = {
         "shape": {**SHAPE, "batch": BATCH, "cameras": len(CAMERAS), "image": IMAGE[1:], "backbone": "resnet18"},
         "precision": args.precision,
-        "ours": {**info_ours, **med["ours"], "loss": loss_ours},
-        "lerobot": {**info_theirs, **med["lerobot"], "loss": loss_theirs},
+        "ours": {**info_ours, **med["ours"], "quartiles": quartiles["ours"], "loss": loss_ours},
+        "lerobot": {**info_theirs, **med["lerobot"], "quartiles": quartiles["lerobot"], "loss": loss_theirs},
         "gradients": grads,
         "train_ratio": med["ours"]["train"] / med["lerobot"]["train"],
         "select_ratio": med["ours"]["select"] / med["lerobot"]["select"],
+        "select_ensembled_ratio": med["ours"]["select_ensembled"] / med["lerobot"]["select_ensembled"],
     }
     if args.json:
         print(json.dumps(summary))
@@ -379,15 +395,18 @@ def main() -> None:
         f"median {grads['lerobot_median']:.1e} max {grads['lerobot_max']:.1e}"
     )
     print(f"{args.rounds} rounds × {args.steps} steps / {args.calls} calls, medians, {args.precision}:")
-    print(f"{'':<28}{'ours':>10}{'LeRobot':>10}{'ratio':>8}")
-    print(
-        f"{'training step (s)':<28}{med['ours']['train']:>10.3f}{med['lerobot']['train']:>10.3f}"
-        f"{summary['train_ratio']:>8.2f}"
+    print(f"{'':<22}{'ours':>9}{'(quartiles)':>16}{'LeRobot':>9}{'(quartiles)':>16}{'ratio':>7}")
+    rows = (
+        ("train", "training step (s)", 1.0),
+        ("select", "select_action (ms)", 1e3),
+        ("select_ensembled", "  ensembling (ms)", 1e3),
     )
-    print(
-        f"{'select_action (ms)':<28}{med['ours']['select'] * 1e3:>10.1f}{med['lerobot']['select'] * 1e3:>10.1f}"
-        f"{summary['select_ratio']:>8.2f}"
-    )
+    for op, label, scale in rows:
+        row = f"{label:<22}"
+        for kind in ("ours", "lerobot"):
+            lo, hi = (q * scale for q in quartiles[kind][op])
+            row += f"{med[kind][op] * scale:>9.3g}{f'({lo:.3g}–{hi:.3g})':>16}"
+        print(row + f"{summary[op + '_ratio']:>7.2f}")
 
 
 if __name__ == "__main__":

@@ -35,9 +35,9 @@ def _generator(name: str) -> torch.Generator:
     return torch.Generator().manual_seed(zlib.crc32(name.encode()))
 
 
-def case_policy(method: str, case: str):
+def case_policy(method: str, case: str, **overrides):
     extra = {"concept_schema": SCHEMA} if method in CONCEPT_METHODS else {}
-    policy = make_policy(make_config(method, "paper", **_BASE, **CASES[case], **extra))
+    policy = make_policy(make_config(method, "paper", **{**_BASE, **CASES[case], **extra, **overrides}))
     with torch.no_grad():
         for name, p in policy.model.named_parameters():
             noise = torch.randn(p.shape, generator=_generator(name))

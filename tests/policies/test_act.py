@@ -125,11 +125,13 @@ def test_select_action_with_temporal_ensembling_queries_every_step():
     policy = tiny_policy("act", n_action_steps=1, temporal_ensemble_coeff=0.01).eval()
     calls = []
     original = policy.predict_chunk
-    policy.predict_chunk = lambda obs, return_concepts=False: calls.append(1) or original(obs, return_concepts)
+    policy.predict_chunk = lambda obs, return_concepts=False, steps=None: (
+        calls.append(steps) or original(obs, return_concepts, steps)
+    )
     obs = {k: v[0] for k, v in synthetic_batch(policy.config).items() if k.startswith("observation.")}
     for _ in range(4):
         policy.select_action(obs)
-    assert len(calls) == 4
+    assert calls == [None] * 4  # every step, and the whole chunk: ensembling averages all of it
 
 
 def test_chunk_execution_queries_once_per_chunk():

@@ -29,3 +29,15 @@ def test_loss_gradients_and_chunk_match_the_reference(method, case):
     for key, want in expected.items():
         rtol, atol = (1e-4, 1e-7) if key.startswith("grad/") else (1e-5, 1e-7)
         torch.testing.assert_close(got[key], want, rtol=rtol, atol=atol, msg=lambda m, key=key: f"{key}: {m}")
+
+
+@pytest.mark.parametrize("decoder_layers", [1, 2])
+@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("method", sorted(POLICIES))
+def test_decoding_the_first_steps_only_gives_the_full_chunks_first_steps(method, case, decoder_layers):
+    policy = case_policy(method, case, n_decoder_layers=decoder_layers).eval()
+    obs = {k: v for k, v in case_batch(policy.config).items() if k.startswith("observation.")}
+    full = policy.predict_chunk(obs)
+    first = policy.predict_chunk(obs, steps=3)
+    assert first.shape == (full.shape[0], 3, full.shape[2])
+    torch.testing.assert_close(first, full[:, :3], rtol=1e-5, atol=1e-6)

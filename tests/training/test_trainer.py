@@ -217,3 +217,22 @@ def test_training_time_is_logged_and_continues_on_resume(dataset, tmp_path):
 
 def _weights_at(run_dir, step):
     return load_policy(run_dir / "checkpoints" / f"{step:07d}" / "pretrained_model").state_dict()
+
+
+@pytest.mark.parametrize("max_norm", [1e-3, 1e3])  # clipping, and the skipped pass when none is needed
+def test_clip_gradients_is_clip_grad_norm_bit_for_bit(max_norm):
+    from conceptact.policies import make_config, make_policy
+    from conceptact.testing import TINY_POLICY, synthetic_batch
+    from conceptact.training.trainer import clip_gradients
+
+    def gradients(clip):
+        torch.manual_seed(0)
+        policy = make_policy(make_config("act", "paper", **TINY_POLICY))
+        policy(synthetic_batch(policy.config, 2))[0].backward()
+        norm = clip(policy)
+        return float(norm), [p.grad.clone() for p in policy.parameters()]
+
+    norm, ours = gradients(lambda p: clip_gradients(p, max_norm, torch.device("cpu")))
+    norm_torch, theirs = gradients(lambda p: torch.nn.utils.clip_grad_norm_(p.parameters(), max_norm))
+    assert norm == norm_torch and (norm > max_norm) == (max_norm < 1)
+    assert all(torch.equal(a, b) for a, b in zip(ours, theirs))

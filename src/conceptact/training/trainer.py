@@ -154,11 +154,23 @@ def train_step(model, policy, optimizer, scheduler, batch, cfg: TrainConfig, dev
         loss, metrics = model(batch)
     optimizer.zero_grad(set_to_none=True)
     loss.backward()
-    grad_norm = torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.grad_clip_norm)
+    grad_norm = clip_gradients(policy, cfg.grad_clip_norm, device)
     optimizer.step()
     scheduler.step()
     metrics["grad_norm"] = float(grad_norm)
     return metrics
+
+
+def clip_gradients(policy, max_norm: float, device: torch.device) -> torch.Tensor:
+    """``clip_grad_norm_``, bit for bit, minus its pass over every gradient when nothing needs clipping:
+    it scales by min(1, max_norm / (norm + 1e-6)), and a factor of exactly 1 changes nothing. On CUDA the
+    check would stall the stream, so there the gradients are always scaled, as torch does.
+    """
+    params = [p for p in policy.parameters() if p.grad is not None]
+    norm = torch.nn.utils.get_total_norm([p.grad for p in params])
+    if device.type == "cuda" or float(norm) + 1e-6 > max_norm:
+        torch.nn.utils.clip_grads_with_norm_(params, max_norm, norm)
+    return norm
 
 
 @torch.no_grad()

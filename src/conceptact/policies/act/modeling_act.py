@@ -109,10 +109,13 @@ class ACTPolicy(nn.Module):
         self.last_concepts: dict[str, Tensor] | None = None
 
     @torch.no_grad()
-    def predict_chunk(self, observation: Mapping[str, object], return_concepts: bool = False):
-        """Observation → un-normalised action chunk (B, T, A) [, concept probabilities {class: (B, C)}]."""
+    def predict_chunk(self, observation: Mapping[str, object], return_concepts: bool = False, steps: int | None = None):
+        """Observation → un-normalised action chunk (B, T, A) [, concept probabilities {class: (B, C)}].
+
+        ``steps``: only the chunk's first ``steps`` actions (B, steps, A), the same numbers at less cost.
+        """
         state, images = self.processor.observation(observation, self.device)
-        out = self.model(state, images, want_concepts=return_concepts)
+        out = self.model(state, images, want_concepts=return_concepts, steps=steps)
         chunk = self.processor.unnormalize_action(out.actions)
         if not return_concepts:
             return chunk
@@ -138,14 +141,14 @@ class ACTPolicy(nn.Module):
             action = self._ensembler.update(self._query(observation))
         else:
             if not self._action_queue:
-                chunk = self._query(observation)[:, : self.config.n_action_steps]  # (B, n, A)
+                chunk = self._query(observation, steps=self.config.n_action_steps)  # (B, n, A)
                 self._action_queue.extend(chunk.transpose(0, 1))  # n × (B, A)
             action = self._action_queue.popleft()
         return action[0] if unbatched else action
 
-    def _query(self, observation: Mapping[str, object]) -> Tensor:
+    def _query(self, observation: Mapping[str, object], steps: int | None = None) -> Tensor:
         has_concepts = bool(self._concept_names())
-        result = self.predict_chunk(observation, return_concepts=has_concepts)
+        result = self.predict_chunk(observation, return_concepts=has_concepts, steps=steps)
         if has_concepts:
             result, self.last_concepts = result
         return result
@@ -284,8 +287,12 @@ class ACT(nn.Module):
         actions: Tensor | None = None,
         action_is_pad: Tensor | None = None,
         want_concepts: bool = False,
+        steps: int | None = None,
     ) -> ACTOutput:
         # state (B, S_dim); images N × (B, 3, H, W); actions (B, T, A) and action_is_pad (B, T) when training.
+        # ``steps``: decode only the chunk's first ``steps`` actions (B, steps, A). Queries meet only in the
+        # decoder's self-attention, so its last layer computes just those rows: with ACT's one decoder layer
+        # a one-action query costs a hundredth of the decoder.
         B = state.shape[0]
         mu = log_var = None
         if self.config.use_vae and self.training and actions is not None:
@@ -297,7 +304,7 @@ class ACT(nn.Module):
         memory, concepts = self.encode(tokens, pos, want_concepts)
         queries = memory.new_zeros(B, self.config.chunk_size, self.config.dim_model)  # (B, T, D)
         query_pos = self.query_pos.weight[None].expand(B, -1, -1)  # (B, T, D)
-        decoded = self.decoder(queries, memory, query_pos, pos)  # (B, T, D)
+        decoded = self.decoder(queries, memory, query_pos, pos, rows=steps)  # (B, T or steps, D)
         return ACTOutput(self.action_head(decoded), mu, log_var, concepts)
 
     def encode(self, tokens: Tensor, pos: Tensor, want_concepts: bool) -> tuple[Tensor, dict[str, list[Tensor]]]:
@@ -311,7 +318,8 @@ class ACT(nn.Module):
         mask = None
         if is_pad is not None:  # cls and state are never padding
             mask = torch.cat([is_pad.new_zeros(B, 2), is_pad], dim=1)  # (B, 2+T)
-        h = self.vae_encoder(x, pos=self.vae_pos.expand(B, -1, -1), key_padding_mask=mask)[:, 0]  # (B, D)
+        pos = self.vae_pos.expand(B, -1, -1)
+        h = self.vae_encoder(x, pos=pos, key_padding_mask=mask, rows=1)[:, 0]  # (B, D): the cls token alone
         params = self.vae_latent_proj(h)  # (B, 2L)
         L = self.config.latent_dim
         return params[:, :L], params[:, L:]
