@@ -41,7 +41,7 @@ $(LEROBOT_VENV)/.installed:
 lerobot-venv: $(LEROBOT_VENV)/.installed
 
 bench-vs-lerobot: $(STAMP) $(LEROBOT_VENV)/.installed
-	$(BIN)/python benchmarks/bench_vs_lerobot.py --lerobot-python $(LEROBOT_VENV)/bin/python
+	$(BIN)/python benchmarks/bench_vs_lerobot.py --lerobot-python $(LEROBOT_VENV)/bin/python --rounds 8 --steps 3 --calls 15
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -8,7 +8,7 @@ Shape (the issue's): random-init ResNet-18 with frozen batch norm, width 512, ff
 0.1. Each implementation runs in its own worker process, imported the way its users import it (ours: the
 package first, which sets the thread policy; LeRobot: as ``lerobot-train`` does), with its own default
 thread settings. The parent alternates them round by round (who goes first alternates too; each turn
-starts with one untimed call) and prints medians, quartiles and the ratios.
+starts with one untimed call) and prints medians, quartiles and the ratios (paired by round).
 
 What is timed is what each library's trainer and evaluator run:
 - training step: ours is ``conceptact.training.trainer.train_step`` (forward with input normalisation,
@@ -358,26 +358,33 @@ def main() -> None:
                 order = (ours, theirs) if r % 2 == 0 else (theirs, ours)
                 for w in order:
                     time.sleep(0.5)  # let the other process's OpenMP threads go idle
-                    times[w.kind]["train"] += w("train", n=args.steps)["times"]
+                    times[w.kind]["train"].append(w("train", n=args.steps)["times"])
                 for ensemble, key in ((False, "select"), (True, "select_ensembled")):
                     for w in order:
                         time.sleep(0.5)
-                        times[w.kind][key] += w("select", n=args.calls, ensemble=ensemble)["times"]
+                        times[w.kind][key].append(w("select", n=args.calls, ensemble=ensemble)["times"])
         finally:
             theirs.close()
             ours.close()
 
-    med = {k: {op: statistics.median(v) for op, v in d.items()} for k, d in times.items()}
-    quartiles = {k: {op: statistics.quantiles(v, n=4)[::2] for op, v in d.items()} for k, d in times.items()}
+    # Ratios are paired by round (each round's median against the other's in the same round), so that the
+    # machine's drift between rounds, which moves both, cancels; their median is the reported ratio.
+    ops = ("train", "select", "select_ensembled")
+    flat = {k: {op: [t for r in d[op] for t in r] for op in ops} for k, d in times.items()}
+    med = {k: {op: statistics.median(v) for op, v in d.items()} for k, d in flat.items()}
+    quartiles = {k: {op: statistics.quantiles(v, n=4)[::2] for op, v in d.items()} for k, d in flat.items()}
+    paired = {
+        op: [statistics.median(a) / statistics.median(b) for a, b in zip(times["ours"][op], times["lerobot"][op])]
+        for op in ops
+    }
     summary = {
         "shape": {**SHAPE, "batch": BATCH, "cameras": len(CAMERAS), "image": IMAGE[1:], "backbone": "resnet18"},
         "precision": args.precision,
         "ours": {**info_ours, **med["ours"], "quartiles": quartiles["ours"], "loss": loss_ours},
         "lerobot": {**info_theirs, **med["lerobot"], "quartiles": quartiles["lerobot"], "loss": loss_theirs},
         "gradients": grads,
-        "train_ratio": med["ours"]["train"] / med["lerobot"]["train"],
-        "select_ratio": med["ours"]["select"] / med["lerobot"]["select"],
-        "select_ensembled_ratio": med["ours"]["select_ensembled"] / med["lerobot"]["select_ensembled"],
+        **{f"{op}_ratio": statistics.median(paired[op]) for op in ops},
+        "ratios_by_round": paired,
     }
     if args.json:
         print(json.dumps(summary))
@@ -395,7 +402,7 @@ def main() -> None:
         f"median {grads['lerobot_median']:.1e} max {grads['lerobot_max']:.1e}"
     )
     print(f"{args.rounds} rounds × {args.steps} steps / {args.calls} calls, medians, {args.precision}:")
-    print(f"{'':<22}{'ours':>9}{'(quartiles)':>16}{'LeRobot':>9}{'(quartiles)':>16}{'ratio':>7}")
+    print(f"{'':<22}{'ours':>9}{'(quartiles)':>16}{'LeRobot':>9}{'(quartiles)':>16}{'ratio':>7}  (by round)")
     rows = (
         ("train", "training step (s)", 1.0),
         ("select", "select_action (ms)", 1e3),
@@ -406,7 +413,8 @@ def main() -> None:
         for kind in ("ours", "lerobot"):
             lo, hi = (q * scale for q in quartiles[kind][op])
             row += f"{med[kind][op] * scale:>9.3g}{f'({lo:.3g}–{hi:.3g})':>16}"
-        print(row + f"{summary[op + '_ratio']:>7.2f}")
+        lo, hi = min(paired[op]), max(paired[op])
+        print(row + f"{summary[op + '_ratio']:>7.2f}  ({lo:.2f}–{hi:.2f})")
 
 
 if __name__ == "__main__":
