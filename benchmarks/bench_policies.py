@@ -36,7 +36,7 @@ def bench(method: str, preset: str, steps: int, batch_size: int, precision: str)
         if i:
             times.append(time.perf_counter() - start)
     policy.eval()
-    obs = {k: v[0] for k, v in batch.items() if k.startswith("observation.")}
+    obs = {k: v[0] for k, v in batch.items() if k.startswith("observation.") or k == "task"}
     latencies = []
     for i in range(steps + 1):
         start = time.perf_counter()

@@ -250,7 +250,7 @@ def worker(kind: str) -> None:
             from safetensors.torch import load_file
 
             batch = load_file(cmd["path"])
-            obs = {k: v[:1] for k, v in batch.items() if k.startswith("observation.")}
+            obs = {k: v[:1] for k, v in batch.items() if k.startswith("observation.") or k == "task"}
             impl.train(batch, 2)  # warm-up: allocator, first-call dispatch
             impl.select(obs, 2, ensemble=False)
             impl.select(obs, 2, ensemble=True)

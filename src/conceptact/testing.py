@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from conceptact.concepts import ConceptSchema
-from conceptact.constants import ACTION, ACTION_IS_PAD, CONCEPTS, OBS_STATE, image_key
+from conceptact.constants import ACTION, ACTION_IS_PAD, CONCEPTS, OBS_STATE, TASK, image_key
 
 # The smallest ACT-family policy worth testing: a training step or a rollout step takes milliseconds.
 TINY_POLICY = dict(
@@ -22,6 +22,12 @@ TINY_POLICY = dict(
 )
 
 
+SYNTHETIC_DESCRIPTIONS = (
+    "Pick up the red cube at location 1 and place it in area A",
+    "Pick up the blue cylinder at location 4 and place it in area B",
+)
+
+
 def synthetic_batch(
     config, batch_size: int = 2, schema: ConceptSchema | None = None, generator: torch.Generator | None = None
 ) -> dict[str, torch.Tensor]:
@@ -35,6 +41,7 @@ def synthetic_batch(
     }
     for cam in config.cameras:
         batch[image_key(cam)] = torch.rand(batch_size, 3, H, W, generator=g)
+    batch[TASK] = [SYNTHETIC_DESCRIPTIONS[i % 2] for i in range(batch_size)]  # as a DataLoader collates them
     if schema is not None:
         batch[CONCEPTS] = torch.stack([torch.randint(0, n, (batch_size,), generator=g) for n in schema.sizes], dim=1)
     return batch

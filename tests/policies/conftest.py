@@ -1,7 +1,7 @@
 import pytest
 
 from conceptact.concepts import ConceptClass, ConceptSchema
-from conceptact.policies import make_config, make_policy
+from conceptact.policies import POLICIES, make_config, make_policy
 from conceptact.testing import TINY_POLICY
 
 SCHEMA = ConceptSchema(
@@ -12,7 +12,7 @@ SCHEMA = ConceptSchema(
     )
 )
 TINY = {**TINY_POLICY, "concept_schema": SCHEMA}
-METHODS = ["act", "conceptact", "conceptact-heads"]
+METHODS = list(POLICIES)  # every registered method, read off the registry
 
 
 def tiny_config(method: str, **overrides):

@@ -72,6 +72,6 @@ def run_case(policy, batch) -> dict[str, torch.Tensor]:
             direction = torch.randn(g.shape, generator=_generator(name), dtype=torch.float64)
             out[f"grad/{name}"] = torch.stack([g.norm(), (g * direction).sum()])
     policy.eval()
-    obs = {k: v for k, v in batch.items() if k.startswith("observation.")}
+    obs = {k: v for k, v in batch.items() if k.startswith("observation.") or k == "task"}
     out["chunk"] = policy.predict_chunk(obs)
     return out

@@ -37,7 +37,7 @@ def test_l1_is_averaged_over_valid_elements_only():
     batch["action_is_pad"][:, 2:] = True
     policy.eval()
     with torch.no_grad():
-        pred = policy.predict_chunk({k: v for k, v in batch.items() if k.startswith("observation.")})
+        pred = policy.predict_chunk({k: v for k, v in batch.items() if k.startswith("observation.") or k == "task"})
     policy.eval()
     _, metrics = policy(batch)
     expected = (pred[:, :2] - batch["action"][:, :2]).abs().mean()  # stats are identity here
@@ -125,10 +125,8 @@ def test_select_action_with_temporal_ensembling_queries_every_step():
     policy = tiny_policy("act", n_action_steps=1, temporal_ensemble_coeff=0.01).eval()
     calls = []
     original = policy.predict_chunk
-    policy.predict_chunk = lambda obs, return_concepts=False, steps=None: (
-        calls.append(steps) or original(obs, return_concepts, steps)
-    )
-    obs = {k: v[0] for k, v in synthetic_batch(policy.config).items() if k.startswith("observation.")}
+    policy.predict_chunk = lambda obs, steps=None: calls.append(steps) or original(obs, steps)
+    obs = {k: v[0] for k, v in synthetic_batch(policy.config).items() if k.startswith("observation.") or k == "task"}
     for _ in range(4):
         policy.select_action(obs)
     assert calls == [None] * 4  # every step, and the whole chunk: ensembling averages all of it
@@ -136,7 +134,7 @@ def test_select_action_with_temporal_ensembling_queries_every_step():
 
 def test_chunk_execution_queries_once_per_chunk():
     policy = tiny_policy("act", n_action_steps=3).eval()
-    obs = {k: v[0] for k, v in synthetic_batch(policy.config).items() if k.startswith("observation.")}
+    obs = {k: v[0] for k, v in synthetic_batch(policy.config).items() if k.startswith("observation.") or k == "task"}
     chunk = policy.predict_chunk(obs)[0]  # (T, A)
     actions = [policy.select_action(obs) for _ in range(4)]
     torch.testing.assert_close(torch.stack(actions[:3]), chunk[:3])
@@ -192,7 +190,7 @@ def test_random_shift_translates_each_image_by_its_own_offset():
 def test_image_shift_applies_in_training_only():
     policy = tiny_policy("act", image_shift=2, use_vae=False)
     batch = synthetic_batch(policy.config)
-    obs = {k: v for k, v in batch.items() if k.startswith("observation.")}
+    obs = {k: v for k, v in batch.items() if k.startswith("observation.") or k == "task"}
     policy.eval()
     assert torch.equal(policy.predict_chunk(obs), policy.predict_chunk(obs))  # deployment sees the real image
     losses = {_loss(policy, batch, seed).item() for seed in range(3)}

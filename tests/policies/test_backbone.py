@@ -5,6 +5,7 @@ import math
 import pytest
 import torch
 
+from conceptact.policies import CONCEPT_METHODS
 from conceptact.policies.common.backbone import ConvBackbone
 
 from .conftest import tiny_config, tiny_policy
@@ -21,7 +22,7 @@ def test_small_cnn_policy_trains_and_learns(method):
     policy = tiny_policy(method, vision_backbone="cnn", backbone_channels=(8, 16, 16), lr=1e-3, lr_backbone=1e-3)
     from conceptact.testing import synthetic_batch
 
-    batch = synthetic_batch(policy.config, 4, policy.config.schema if method != "act" else None)
+    batch = synthetic_batch(policy.config, 4, policy.config.schema if method in CONCEPT_METHODS else None)
     optimizer = torch.optim.AdamW(policy.get_optim_params())
     losses = []
     for _ in range(15):

@@ -6,17 +6,17 @@ import pytest
 import torch
 
 from conceptact.policies.common.concept_loss import concept_loss, smoothed_targets
-from conceptact.policies.factory import PAPER_PARAMETER_COUNTS, parameter_table
+from conceptact.policies.factory import CONCEPT_METHODS, PAPER_PARAMETER_COUNTS, parameter_table
 from conceptact.testing import synthetic_batch
 
 from .conftest import SCHEMA, tiny_policy
 
 
 def _obs(batch):
-    return {k: v for k, v in batch.items() if k.startswith("observation.")}
+    return {k: v for k, v in batch.items() if k.startswith("observation.") or k == "task"}
 
 
-@pytest.mark.parametrize("method", ["conceptact", "conceptact-heads"])
+@pytest.mark.parametrize("method", CONCEPT_METHODS)
 def test_concept_predictions_are_distributions(method):
     policy = tiny_policy(method).eval()
     probs = policy.predict_concepts(_obs(synthetic_batch(policy.config, batch_size=3)))
@@ -91,7 +91,7 @@ def test_unknown_concepts_are_masked_out():
     assert float(none) == 0.0
 
 
-@pytest.mark.parametrize("method", ["conceptact", "conceptact-heads"])
+@pytest.mark.parametrize("method", CONCEPT_METHODS)
 def test_episode_without_concepts_trains(method):
     policy = tiny_policy(method)
     batch = synthetic_batch(policy.config, schema=SCHEMA)
@@ -124,6 +124,10 @@ def test_parameter_counts_match_the_paper_within_one_percent():
     table = parameter_table("paper")
     for task, methods in PAPER_PARAMETER_COUNTS.items():
         for method, reference in methods.items():
+            if method == "lav-act":  # the paper counts its frozen Voltron; ours is ACT + FiLM (PARAMETER_NOTES)
+                film = 2 * (384 * 512 + 512 + 512 * 512 + 512)  # γ and β MLPs, 384-d embedding → 512 channels
+                assert table[task][method] == table[task]["act"] + film
+                continue
             assert abs(table[task][method] - reference) / reference < 0.01, (task, method, table[task][method])
 
 

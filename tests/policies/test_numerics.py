@@ -36,7 +36,7 @@ def test_loss_gradients_and_chunk_match_the_reference(method, case):
 @pytest.mark.parametrize("method", sorted(POLICIES))
 def test_decoding_the_first_steps_only_gives_the_full_chunks_first_steps(method, case, decoder_layers):
     policy = case_policy(method, case, n_decoder_layers=decoder_layers).eval()
-    obs = {k: v for k, v in case_batch(policy.config).items() if k.startswith("observation.")}
+    obs = {k: v for k, v in case_batch(policy.config).items() if k.startswith("observation.") or k == "task"}
     full = policy.predict_chunk(obs)
     first = policy.predict_chunk(obs, steps=3)
     assert first.shape == (full.shape[0], 3, full.shape[2])

@@ -12,7 +12,7 @@ from .conftest import SCHEMA, tiny_config, tiny_policy
 
 
 def _obs(batch, index=None):
-    obs = {k: v for k, v in batch.items() if k.startswith("observation.")}
+    obs = {k: v for k, v in batch.items() if k.startswith("observation.") or k == "task"}
     return obs if index is None else {k: v[index] for k, v in obs.items()}
 
 
@@ -151,3 +151,13 @@ def test_config_validation_names_field():
         tiny_config("conceptact", concept_loss="focal")
     with pytest.raises(ValueError, match="concept_schema"):
         tiny_config("conceptact-heads", concept_schema=None)
+
+
+def test_the_registry_is_read_off_the_policy_classes():
+    from conceptact.policies.common.concept_policy import ConceptPolicy
+    from conceptact.policies.factory import POLICIES
+
+    for name, (config_cls, policy_cls) in POLICIES.items():
+        assert policy_cls.name == name and policy_cls.config_class is config_cls
+        assert (name in CONCEPT_METHODS) == issubclass(policy_cls, ConceptPolicy)
+    assert not hasattr(POLICIES["act"][1], "predict_concepts")  # plain ACT carries no concept hooks

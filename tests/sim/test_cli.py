@@ -51,7 +51,7 @@ def test_collect_writes_a_dataset_with_concepts(tmp_path, capsys):
     assert ds.concepts.schema.names == ["shape", "color", "location", "target"]
     assert ds.concepts.get(0) == {"shape": "cube", "color": "red", "location": "2", "target": "A"}
     assert ds.concepts.get(1) == {"shape": "rectangle", "color": "yellow", "location": "5", "target": "B"}
-    assert ds.episode_tasks[0] == "Pick up the red cube and place it in area A"
+    assert ds.episode_tasks[0] == "Pick up the red cube at location 2 and place it in area A"
     ep = ds.episode(0)
     assert ep[OBS_STATE].shape[1] == 6 and ep[ACTION].shape == ep[OBS_STATE].shape
     assert 100 < len(ep[ACTION]) <= 200

@@ -43,7 +43,8 @@ def test_sorting_truth_table(rule, table):
     for c in task.configurations:
         (obj,) = c.objects
         assert c.target == table[(obj["shape"], obj["color"])] == c.concepts["target"]
-        assert c.description == f"Pick up the {obj['color']} {obj['shape']} and place it in area {c.target}"
+        where = f"at location {obj['location']}"
+        assert c.description == f"Pick up the {obj['color']} {obj['shape']} {where} and place it in area {c.target}"
 
 
 def test_sorting_default_rule_is_formula_and_unknown_rule_fails():

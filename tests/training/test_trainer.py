@@ -132,7 +132,7 @@ def test_sampler_is_a_function_of_step():
     assert len(set(batches[0] + batches[1])) == 8  # no repeats within an epoch
 
 
-@pytest.mark.parametrize("method", ["conceptact", "act"])  # plain ACT has no concept schema of its own
+@pytest.mark.parametrize("method", ["conceptact", "act", "lav-act"])  # ACT: no schema; LAV-ACT: descriptions
 def test_periodic_simulation_eval_is_logged(tmp_path, method):
     from conceptact.sim.collect import collect_demonstrations
 
@@ -156,6 +156,11 @@ def test_periodic_simulation_eval_is_logged(tmp_path, method):
     assert evals[0]["episodes"] == 2 and 0.0 <= evals[0]["mean_score"] <= 3.0
     assert {"success_rate", "grasp_rate", "wall_time_s"} <= set(evals[0])
     assert evals[0]["train_time_s"] > 0.0  # learning curves plot score against training time
+    if method == "lav-act":  # trained on the dataset's own descriptions, the task's generic one filled in
+        policy = load_policy(tmp_path / "run" / "checkpoints" / "0000002" / "pretrained_model")
+        known = set(policy.embeddings.known)  # the training episodes' description, then the evaluated ones'
+        assert "Pick up the green cube at location 1 and place it in area A" in known
+        assert policy.config.generic_description == "Pick up the object and place it in the correct area"
 
 
 def test_learning_rate_schedules():

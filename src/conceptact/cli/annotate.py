@@ -3,7 +3,7 @@ r"""``conceptact annotate DATASET``: set episode concepts from a file, a task te
 Examples::
 
     conceptact annotate data/sort --class shape=cube,rectangle,cylinder --class color=red,green,blue,yellow \\
-        --template "Pick up the {color} {shape} and place it in area {target}" --class target=A,B
+        --template "Pick up the {color} {shape} at location {location} and place it in area {target}" --class target=A,B
     conceptact annotate data/sort --file concepts.csv      # episode_index,shape,color,target
     conceptact annotate data/sort --interactive            # walks the unannotated episodes
 

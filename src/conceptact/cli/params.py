@@ -13,7 +13,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from conceptact.policies.factory import PAPER_PARAMETER_COUNTS, parameter_table
+    from conceptact.policies.factory import PAPER_PARAMETER_COUNTS, PARAMETER_NOTES, parameter_table
 
     table = parameter_table(args.preset)
     if args.json:
@@ -29,4 +29,7 @@ def run(args) -> int:
             note = f" ({(n - ref) / ref:+.1%} vs paper)" if ref else ""
             cells.append(f"{n / 1e6:>8.2f}M{note:>14}")
         print(f"{m:<20}" + "".join(f"{c:>22}" for c in cells))
+    for m in methods:
+        if m in PARAMETER_NOTES:
+            print(f"{m}: {PARAMETER_NOTES[m]}")
     return 0

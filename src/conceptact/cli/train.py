@@ -12,7 +12,7 @@ from pathlib import Path
 def register(sub) -> None:
     p = sub.add_parser("train", help="train a policy (dotted overrides: --policy.FIELD=VALUE, --FIELD=VALUE)")
     p.add_argument("--dataset", action="append", default=None, metavar="DIR", help="LeRobot dataset (repeatable)")
-    p.add_argument("--method", default=None, help="act | conceptact | conceptact-heads")
+    p.add_argument("--method", default=None, help="act | conceptact | conceptact-heads | lav-act")
     p.add_argument("--preset", default=None, help="paper | cpu (default: cpu)")
     p.add_argument("--steps", type=int, default=None)
     p.add_argument("--out", default=None, metavar="RUN_DIR")

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from conceptact.constants import OBS_STATE
+from conceptact.constants import OBS_STATE, TASK
 from conceptact.evaluation.results import ConceptPrediction, EpisodeResult, EvalResult
 from conceptact.sim.tasks import Configuration, Task, get_task
 
@@ -99,7 +99,9 @@ def run_episode(policy, env, config: Configuration, seed: int, episode: int = 0,
     steps, done, video_path, closing = 0, False, None, ClosingMonitor(env)
     try:
         while not done:
-            action = policy.select_action(obs)  # (A,)
+            # The configuration's own description rides along as LeRobot's `task` field: LAV-ACT reads it
+            # (or replaces it by its generic one); every other method ignores it.
+            action = policy.select_action({**obs, TASK: config.description})  # (A,)
             if video is not None:
                 video.add(obs, steps, info["score"], info["max_score"], _overlay(policy, truth))
             action = action.detach().cpu().numpy()

@@ -10,16 +10,19 @@ from typing import Any
 from conceptact.concepts import ConceptClass, ConceptSchema
 from conceptact.policies.act import ACTConfig, ACTPolicy
 from conceptact.policies.act.configuration_act import PRESETS
+from conceptact.policies.common.concept_policy import ConceptPolicy
 from conceptact.policies.common.pretrained import CheckpointError, read_config
-from conceptact.policies.conceptact import ConceptACTConfig, ConceptACTPolicy
-from conceptact.policies.conceptact_heads import ConceptACTHeadsConfig, ConceptACTHeadsPolicy
+from conceptact.policies.conceptact import ConceptACTPolicy
+from conceptact.policies.conceptact_heads import ConceptACTHeadsPolicy
+from conceptact.policies.lav_act import LAVACTPolicy
 
+# The one list to extend with a new method: everything else (names, configs, which methods need concept
+# annotations) is read off the classes.
+_POLICY_CLASSES: tuple[type[ACTPolicy], ...] = (ACTPolicy, ConceptACTPolicy, ConceptACTHeadsPolicy, LAVACTPolicy)
 POLICIES: dict[str, tuple[type[ACTConfig], type[ACTPolicy]]] = {
-    "act": (ACTConfig, ACTPolicy),
-    "conceptact": (ConceptACTConfig, ConceptACTPolicy),
-    "conceptact-heads": (ConceptACTHeadsConfig, ConceptACTHeadsPolicy),
+    cls.name: (cls.config_class, cls) for cls in _POLICY_CLASSES
 }
-CONCEPT_METHODS = ("conceptact", "conceptact-heads")
+CONCEPT_METHODS = tuple(name for name, (_, cls) in POLICIES.items() if issubclass(cls, ConceptPolicy))
 
 
 def _entry(method: str) -> tuple[type[ACTConfig], type[ACTPolicy]]:
@@ -88,8 +91,14 @@ PAPER_SCHEMAS: dict[str, ConceptSchema] = {
 }
 # The paper's appendix table, in parameters.
 PAPER_PARAMETER_COUNTS = {
-    "sorting": {"act": 51.6e6, "conceptact": 56.1e6, "conceptact-heads": 51.8e6},
-    "ordering": {"act": 51.6e6, "conceptact": 61.3e6, "conceptact-heads": 52.1e6},
+    "sorting": {"act": 51.6e6, "conceptact": 56.1e6, "conceptact-heads": 51.8e6, "lav-act": 151.8e6},
+    "ordering": {"act": 51.6e6, "conceptact": 61.3e6, "conceptact-heads": 52.1e6, "lav-act": 151.8e6},
+}
+# What the counts include where they differ in kind: ours count a policy's own network; LAV-ACT's frozen
+# text encoder is loaded beside it (all-MiniLM-L6-v2, 22.7 M) and the paper's figure includes its Voltron.
+PARAMETER_NOTES = {
+    "lav-act": "policy network only (ACT + FiLM); the frozen text encoder adds 22.7M (all-MiniLM-L6-v2) "
+    "and is not trained; the paper's 151.8M includes its frozen Voltron (v-cond) encoder"
 }
 
 

@@ -51,8 +51,9 @@ def target_area(shape: str, color: str, rule: Rule = "formula") -> str:
     return "A" if in_a else "B"
 
 
-def describe(shape: str, color: str, area: str) -> str:
-    return f"Pick up the {color} {shape} and place it in area {area}"
+def describe(shape: str, color: str, location: str, area: str) -> str:
+    """What a person would write for the episode: the object, where it lies, where it goes (LAV-ACT's input)."""
+    return f"Pick up the {color} {shape} at location {location} and place it in area {area}"
 
 
 def configurations(rule: Rule = "formula") -> tuple[Configuration, ...]:
@@ -67,7 +68,7 @@ def configurations(rule: Rule = "formula") -> tuple[Configuration, ...]:
                     objects=({"shape": shape, "color": color, "location": location},),
                     target=area,
                     concepts={"shape": shape, "color": color, "location": location, "target": area},
-                    description=describe(shape, color, area),
+                    description=describe(shape, color, location, area),
                 )
             )
     return tuple(configs)

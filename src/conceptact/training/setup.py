@@ -63,7 +63,23 @@ def resolve_policy_config(
     }
     if schema is not None:
         derived["concept_schema"] = schema
+    if method == "lav-act" and "generic_description" not in overrides:
+        task = simulated_task(schema)  # the simulator's tasks name their own generic description
+        if task is not None:
+            from conceptact.sim.tasks import get_task
+
+            derived["generic_description"] = get_task(task).generic_description
     return make_config(method, preset, **{**derived, **overrides})
+
+
+def simulated_task(schema: ConceptSchema | None) -> str | None:
+    """The simulated task a dataset's concept classes belong to (sorting or ordering), or None."""
+    names = set(schema.names) if schema is not None else set()
+    if "ordering" in names:
+        return "ordering"
+    if "target" in names:
+        return "sorting"
+    return None
 
 
 def check_compatible(config: ACTConfig, datasets: list[LeRobotDataset], where: str) -> None:

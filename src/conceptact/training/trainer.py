@@ -36,7 +36,13 @@ from conceptact.training.distributed import (
 )
 from conceptact.training.logger import METRICS_FILE, MetricsLogger, read_metrics
 from conceptact.training.sampler import StepBatchSampler
-from conceptact.training.setup import build_run_data, check_compatible, open_datasets, resolve_policy_config
+from conceptact.training.setup import (
+    build_run_data,
+    check_compatible,
+    open_datasets,
+    resolve_policy_config,
+    simulated_task,
+)
 
 
 @dataclass
@@ -215,12 +221,12 @@ def evaluate_in_sim(policy, cfg: TrainConfig, data) -> dict:
 
 
 def infer_task(schema) -> str:
-    names = set(schema.names) if schema is not None else set()
-    if "ordering" in names:
-        return "ordering"
-    if "target" in names:
-        return "sorting"
-    raise ValueError("cannot tell the simulated task from the dataset's concepts; pass --eval-task sorting|ordering")
+    task = simulated_task(schema)
+    if task is None:
+        raise ValueError(
+            "cannot tell the simulated task from the dataset's concepts; pass --eval-task sorting|ordering"
+        )
+    return task
 
 
 def _prepare_run_dir(run_dir: Path, cfg: TrainConfig, policy_config, data) -> None:

@@ -64,11 +64,17 @@ class ACTPolicy(nn.Module):
     # --- training ----------------------------------------------------------------------------------------
     def forward(self, batch: Mapping[str, object]) -> tuple[Tensor, dict[str, float]]:
         """Batch from the training dataset → (scalar loss, metrics). L1 is averaged over valid steps only."""
+        loss, metrics, _ = self._act_loss(batch)
+        metrics["loss"] = float(loss.detach())
+        return loss, metrics
+
+    def _act_loss(self, batch: Mapping[str, object], **model_kwargs) -> tuple[Tensor, dict[str, float], ACTOutput]:
+        """L1 + β·KL of one training forward, its metrics, and the network's outputs (for subclasses' terms)."""
         device = self.device
         state, images = self.processor.observation(batch, device)
         images = [random_shift(im, self.config.image_shift) for im in images]
         actions, is_pad = self.processor.targets(batch, device)
-        out = self.model(state, images, actions, is_pad, want_concepts=True)
+        out = self.model(state, images, actions, is_pad, **model_kwargs)
         valid = (~is_pad).unsqueeze(-1).float()  # (B, T, 1)
         n_valid = valid.sum() * actions.shape[-1]
         l1 = ((out.actions - actions).abs() * valid).sum() / n_valid.clamp_min(1.0)
@@ -78,13 +84,7 @@ class ACTPolicy(nn.Module):
             kl = (-0.5 * (1 + out.log_var - out.mu.pow(2) - out.log_var.exp())).sum(-1).mean()
             loss = loss + self.config.kl_weight * kl
             metrics["kl_loss"] = float(kl.detach())
-        loss = loss + self._auxiliary_loss(out, batch, metrics)
-        metrics["loss"] = float(loss.detach())
-        return loss, metrics
-
-    def _auxiliary_loss(self, out: ACTOutput, batch: Mapping[str, object], metrics: dict[str, float]) -> Tensor:
-        """Extra loss terms of subclasses (the concept losses); plain ACT has none."""
-        return out.actions.new_zeros(())
+        return loss, metrics, out
 
     def get_optim_params(self) -> list[dict]:
         """Two AdamW groups: the backbone at ``lr_backbone``, everything else at ``lr``."""
@@ -99,42 +99,29 @@ class ACTPolicy(nn.Module):
 
     # --- inference ---------------------------------------------------------------------------------------
     def reset(self) -> None:
-        """Forget queued actions, ensembling history and the last concept prediction (call per episode)."""
+        """Forget queued actions and ensembling history (call between episodes)."""
         self._action_queue: deque[Tensor] = deque()
         self._ensembler = (
             TemporalEnsembler(self.config.temporal_ensemble_coeff, self.config.chunk_size)
             if self.config.temporal_ensemble_coeff is not None
             else None
         )
-        self.last_concepts: dict[str, Tensor] | None = None
 
     @torch.no_grad()
-    def predict_chunk(self, observation: Mapping[str, object], return_concepts: bool = False, steps: int | None = None):
-        """Observation → un-normalised action chunk (B, T, A) [, concept probabilities {class: (B, C)}].
+    def predict_chunk(self, observation: Mapping[str, object], steps: int | None = None) -> Tensor:
+        """Observation → un-normalised action chunk (B, T, A).
 
         ``steps``: only the chunk's first ``steps`` actions (B, steps, A), the same numbers at less cost.
         """
+        return self.processor.unnormalize_action(self._infer(observation, steps).actions)
+
+    def _infer(self, observation: Mapping[str, object], steps: int | None = None, **model_kwargs) -> ACTOutput:
         state, images = self.processor.observation(observation, self.device)
-        out = self.model(state, images, want_concepts=return_concepts, steps=steps)
-        chunk = self.processor.unnormalize_action(out.actions)
-        if not return_concepts:
-            return chunk
-        return chunk, self._concept_probabilities(out)
-
-    @torch.no_grad()
-    def predict_concepts(self, observation: Mapping[str, object]) -> dict[str, Tensor]:
-        """What the policy believes about the episode: {class: (B, C) probabilities}; empty for plain ACT."""
-        return self.predict_chunk(observation, return_concepts=True)[1]
-
-    def _concept_probabilities(self, out: ACTOutput) -> dict[str, Tensor]:
-        return {}
+        return self.model(state, images, steps=steps, **model_kwargs)
 
     @torch.no_grad()
     def select_action(self, observation: Mapping[str, object]) -> Tensor:
-        """One control step → action (A,) for an unbatched observation, (B, A) for a batched one.
-
-        Concept predictions of the latest policy query are kept in ``last_concepts`` (diagnostics only).
-        """
+        """One control step → action (A,) for an unbatched observation, (B, A) for a batched one."""
         self.eval()
         unbatched = _is_unbatched(observation)
         if self._ensembler is not None:
@@ -147,14 +134,8 @@ class ACTPolicy(nn.Module):
         return action[0] if unbatched else action
 
     def _query(self, observation: Mapping[str, object], steps: int | None = None) -> Tensor:
-        has_concepts = bool(self._concept_names())
-        result = self.predict_chunk(observation, return_concepts=has_concepts, steps=steps)
-        if has_concepts:
-            result, self.last_concepts = result
-        return result
-
-    def _concept_names(self) -> list[str]:
-        return []
+        """The network's answer to one observation, as select_action consumes it (the chunk's first steps)."""
+        return self.predict_chunk(observation, steps=steps)
 
     # --- checkpoints -------------------------------------------------------------------------------------
     def save_pretrained(self, directory: str | Path) -> Path:
@@ -288,11 +269,13 @@ class ACT(nn.Module):
         action_is_pad: Tensor | None = None,
         want_concepts: bool = False,
         steps: int | None = None,
+        condition: Tensor | None = None,
     ) -> ACTOutput:
         # state (B, S_dim); images N × (B, 3, H, W); actions (B, T, A) and action_is_pad (B, T) when training.
         # ``steps``: decode only the chunk's first ``steps`` actions (B, steps, A). Queries meet only in the
         # decoder's self-attention, so its last layer computes just those rows: with ACT's one decoder layer
-        # a one-action query costs a hundredth of the decoder.
+        # a one-action query costs a hundredth of the decoder. ``condition`` (B, E): what a conditioned
+        # variant feeds its backbone features (LAV-ACT: the description's embedding); ACT takes none.
         B = state.shape[0]
         mu = log_var = None
         if self.config.use_vae and self.training and actions is not None:
@@ -300,7 +283,7 @@ class ACT(nn.Module):
             z = mu + (0.5 * log_var).exp() * torch.randn_like(mu)  # (B, L) reparameterised
         else:
             z = state.new_zeros(B, self.config.latent_dim)  # inference: the mean style
-        tokens, pos = self._encoder_inputs(z, state, images)  # (B, S, D) each
+        tokens, pos = self._encoder_inputs(z, state, images, condition)  # (B, S, D) each
         memory, concepts = self.encode(tokens, pos, want_concepts)
         queries = memory.new_zeros(B, self.config.chunk_size, self.config.dim_model)  # (B, T, D)
         query_pos = self.query_pos.weight[None].expand(B, -1, -1)  # (B, T, D)
@@ -333,10 +316,18 @@ class ACT(nn.Module):
             self._position_cache[key] = sinusoidal_2d(h, w, self.config.dim_model).to(like).flatten(1).T.contiguous()
         return self._position_cache[key]
 
-    def _encoder_inputs(self, z: Tensor, state: Tensor, images: list[Tensor]) -> tuple[Tensor, Tensor]:
+    def image_features(self, images: Tensor, condition: Tensor | None) -> Tensor:
+        """(N·B, 3, H, W) → (N·B, C, h, w) backbone features; conditioned variants override this."""
+        if condition is not None:
+            raise ValueError(f"{type(self).__name__} takes no condition input")
+        return self.backbone(images)
+
+    def _encoder_inputs(
+        self, z: Tensor, state: Tensor, images: list[Tensor], condition: Tensor | None = None
+    ) -> tuple[Tensor, Tensor]:
         B, D = state.shape[0], self.config.dim_model
         n_cams = len(images)
-        feats = self.image_proj(self.backbone(torch.cat(images, dim=0)))  # (N·B, D, h, w), cameras share weights
+        feats = self.image_proj(self.image_features(torch.cat(images, dim=0), condition))  # (N·B, D, h, w)
         h, w = feats.shape[-2:]
         img_tokens = feats.view(n_cams, B, D, h * w).permute(1, 0, 3, 2).reshape(B, n_cams * h * w, D)  # (B, N·hw, D)
         img_pos = self._image_positions(h, w, feats)  # (hw, D)

@@ -6,18 +6,17 @@ Everything else is ACT; diff this file against ``act/modeling_act.py`` to see th
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 
 import torch
 from torch import Tensor, nn
 
-from conceptact.policies.act.modeling_act import ACT, ACTOutput, ACTPolicy
-from conceptact.policies.common.concept_loss import concept_loss, record_concept_metrics
+from conceptact.policies.act.modeling_act import ACT, ACTOutput
+from conceptact.policies.common.concept_policy import ConceptPolicy
 from conceptact.policies.common.transformer import Encoder, EncoderLayer
 from conceptact.policies.conceptact.configuration_conceptact import ConceptACTConfig
 
 
-class ConceptACTPolicy(ACTPolicy):
+class ConceptACTPolicy(ConceptPolicy):
     """ACT + λ·concept loss on the concept layer's mean-pooled attention. Concepts are used in training only."""
 
     config_class = ConceptACTConfig
@@ -26,21 +25,13 @@ class ConceptACTPolicy(ACTPolicy):
     def _build_model(self) -> ConceptACT:
         return ConceptACT(self.config)
 
-    def _auxiliary_loss(self, out: ACTOutput, batch: Mapping[str, object], metrics: dict[str, float]) -> Tensor:
-        schema = self.config.schema
-        targets = self.processor.concepts(batch, schema, self.device)  # (B, K)
-        probs = out.concepts["probs"]  # K × (B, C_j), each row sums to 1
-        # `paper` treats the pooled attention as logits (softmax on top); `nll` uses it as the distribution.
-        kind = "logits" if self.config.concept_loss == "paper" else "probs"
-        total, per_class = concept_loss(probs, targets, self.config.label_smoothing, kind)
-        record_concept_metrics(metrics, schema, total, per_class, probs, targets)
-        return self.config.concept_weight * total
+    def _concept_outputs(self, out: ACTOutput) -> tuple[list[Tensor], str]:
+        # The pooled attention rows sum to 1. `paper` treats them as logits (softmax on top), as the authors'
+        # code does; `nll` uses them as the distribution. Either way they are what predict_concepts shows.
+        return out.concepts["probs"], "logits" if self.config.concept_loss == "paper" else "probs"
 
-    def _concept_probabilities(self, out: ACTOutput) -> dict[str, Tensor]:
+    def _probabilities(self, out: ACTOutput) -> dict[str, Tensor]:
         return dict(zip(self.config.schema.names, out.concepts["probs"]))
-
-    def _concept_names(self) -> list[str]:
-        return self.config.schema.names
 
 
 class ConceptACT(ACT):

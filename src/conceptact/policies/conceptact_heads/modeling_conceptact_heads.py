@@ -6,36 +6,22 @@ output token (the latent token, which attends to every modality) with one MLP pe
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
-import torch
 from torch import Tensor, nn
 
-from conceptact.policies.act.modeling_act import ACT, ACTOutput, ACTPolicy
-from conceptact.policies.common.concept_loss import concept_loss, record_concept_metrics
+from conceptact.policies.act.modeling_act import ACT, ACTOutput
+from conceptact.policies.common.concept_policy import ConceptPolicy
 from conceptact.policies.conceptact_heads.configuration_conceptact_heads import ConceptACTHeadsConfig
 
 
-class ConceptACTHeadsPolicy(ACTPolicy):
+class ConceptACTHeadsPolicy(ConceptPolicy):
     config_class = ConceptACTHeadsConfig
     name = "conceptact-heads"
 
     def _build_model(self) -> ConceptACTHeads:
         return ConceptACTHeads(self.config)
 
-    def _auxiliary_loss(self, out: ACTOutput, batch: Mapping[str, object], metrics: dict[str, float]) -> Tensor:
-        schema = self.config.schema
-        targets = self.processor.concepts(batch, schema, self.device)  # (B, K)
-        logits = out.concepts["logits"]  # K × (B, C_j)
-        total, per_class = concept_loss(logits, targets, self.config.label_smoothing, "logits")
-        record_concept_metrics(metrics, schema, total, per_class, logits, targets)
-        return self.config.concept_weight * total
-
-    def _concept_probabilities(self, out: ACTOutput) -> dict[str, Tensor]:
-        return {name: torch.softmax(lg, dim=-1) for name, lg in zip(self.config.schema.names, out.concepts["logits"])}
-
-    def _concept_names(self) -> list[str]:
-        return self.config.schema.names
+    def _concept_outputs(self, out: ACTOutput) -> tuple[list[Tensor], str]:
+        return out.concepts["logits"], "logits"
 
 
 class ConceptACTHeads(ACT):
