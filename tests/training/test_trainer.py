@@ -241,3 +241,19 @@ def test_clip_gradients_is_clip_grad_norm_bit_for_bit(max_norm):
     norm_torch, theirs = gradients(lambda p: torch.nn.utils.clip_grad_norm_(p.parameters(), max_norm))
     assert norm == norm_torch and (norm > max_norm) == (max_norm < 1)
     assert all(torch.equal(a, b) for a, b in zip(ours, theirs))
+
+
+def test_resuming_a_finished_run_says_it_is_complete(dataset, tmp_path, capsys):
+    from conceptact.cli.main import main
+
+    train(tiny_config(dataset, tmp_path / "run"))
+    before = read_metrics(tmp_path / "run")
+    saved, policy_dict = load_run_config(tmp_path / "run")
+    result = train(saved, resume=True, policy_config_dict=policy_dict)
+    assert result.already_complete and result.step == 6
+    assert result.last_metrics == [r for r in before if r["split"] == "train"][-1]  # the run's last logged step
+    assert read_metrics(tmp_path / "run") == before  # nothing trained, nothing logged again
+    capsys.readouterr()
+    assert main(["train", "--resume", str(tmp_path / "run")]) == 0
+    out = capsys.readouterr().out
+    assert "already complete at 6 steps" in out and "nan" not in out

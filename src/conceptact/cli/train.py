@@ -61,6 +61,12 @@ def run(args) -> int:
     if not cfg.datasets:
         raise ValueError("no dataset given: pass --dataset DIR (one or more)")
     result = train(cfg, resume=bool(args.resume), policy_config_dict=policy_dict)
+    if result.already_complete:
+        print(
+            f"{result.run_dir}: already complete at {result.step} steps ({result.checkpoint}); "
+            f"pass --steps N with N > {result.step} to train further"
+        )
+        return 0
     m = result.last_metrics
     print(
         f"trained {cfg.method} for {result.step} steps → {result.checkpoint}  "

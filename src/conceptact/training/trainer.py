@@ -52,6 +52,7 @@ class TrainResult:
     last_metrics: dict
     samples_per_s: float
     checkpoint: Path
+    already_complete: bool = False  # a resumed run that had reached its steps: nothing was trained
 
 
 def train(cfg: TrainConfig, resume: bool = False, policy_config_dict: dict | None = None) -> TrainResult:
@@ -82,6 +83,11 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
     start, train_time = 0, 0.0
     if resume:
         start, train_time = _restore(run_dir, policy, optimizer, scheduler)
+        if start >= cfg.steps:
+            last = [r for r in read_metrics(run_dir) if r["split"] == "train"]
+            metrics = last[-1] if last else {}
+            rate = float(metrics.get("samples_per_s", 0.0))
+            return TrainResult(run_dir, start, metrics, rate, last_checkpoint(run_dir), already_complete=True)
     elif info.is_main:
         _prepare_run_dir(run_dir, cfg, policy_config, data)
     barrier(info)
