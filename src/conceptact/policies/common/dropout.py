@@ -13,6 +13,7 @@ Off the CPU, torch's own (fused) dropout is used.
 
 from __future__ import annotations
 
+import math
 import sys
 
 import torch
@@ -33,9 +34,7 @@ def dropout(x: Tensor, p: float, training: bool = True) -> Tensor:
 
 def keep_mask(shape: torch.Size | tuple[int, ...], p: float) -> Tensor:
     """Boolean mask, each entry kept with probability 1 − p (p rounded as above), independently."""
-    n = 1
-    for s in shape:
-        n *= s
+    n = math.prod(shape)
     bits = torch.empty((n + 1) // 2, dtype=torch.int32).random_().view(torch.int16).view(-1, 2)
     t = _threshold(p)
     low, high = t * 2 - (1 << 15), t  # drop below: low half uniform on [-2¹⁵, 2¹⁵), high half on [0, 2¹⁵)

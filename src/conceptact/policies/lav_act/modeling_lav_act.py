@@ -16,7 +16,7 @@ import torch
 from torch import Tensor
 
 from conceptact.constants import OBS_STATE, TASK
-from conceptact.policies.act.modeling_act import ACT, ACTOutput, ACTPolicy
+from conceptact.policies.act.modeling_act import ACT, ACTOutput, ACTPolicy, _is_unbatched
 from conceptact.policies.common.pretrained import CheckpointError, atomic_save_tensors, load_tensors
 from conceptact.policies.lav_act.configuration_lav_act import LAVACTConfig
 from conceptact.policies.lav_act.film import FiLM
@@ -38,8 +38,7 @@ class LAVACTPolicy(ACTPolicy):
 
     def descriptions(self, batch: Mapping[str, object]) -> list[str]:
         """One description per sample: the generic one, or the batch's ``task`` strings (specific mode)."""
-        state = batch.get(OBS_STATE)
-        n = 1 if getattr(state, "ndim", 2) == 1 else len(state)
+        n = 1 if _is_unbatched(batch) else len(batch[OBS_STATE])
         if self.config.description_mode == "generic":
             return [self.config.generic_description] * n
         if TASK not in batch:
