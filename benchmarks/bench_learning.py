@@ -24,7 +24,7 @@ import sys
 import time
 from pathlib import Path
 
-from conceptact.evaluation import evaluate_policy
+from conceptact.evaluation import EvalConfig, evaluate_policy
 from conceptact.policies import load_policy
 from conceptact.sim import get_task
 from conceptact.training import TrainConfig, apply_overrides, train
@@ -115,8 +115,8 @@ def main() -> None:
         flush=True,
     )
     cfg = base_config(args, overrides, run_root / "run", steps)
-    cfg.eval_every, cfg.eval_episodes, cfg.val_every = eval_every, args.eval_episodes, eval_every
-    cfg.eval_task = "sorting"
+    cfg.eval_every, cfg.val_every = eval_every, eval_every
+    cfg.eval = EvalConfig(task="sorting", episodes=args.eval_episodes)
     cfg.save_every = steps
     tic = time.perf_counter()
     train(cfg)
@@ -137,17 +137,11 @@ def main() -> None:
     val = [r for r in records if r["split"] == "val"]
     policy = load_policy(resolve_policy_dir(run_root / "run"))
     te = args.temporal_ensemble
-    held = evaluate_policy(
-        policy, "sorting", split="eval", episodes=args.final_episodes, seed=1000, progress=False, temporal_ensemble=te
-    )
+    final = EvalConfig(task="sorting", episodes=args.final_episodes, temporal_ensemble=te)
+    held = evaluate_policy(policy, final.replace(seed=1000), progress=False)
+    spread = get_task("sorting").spread_configurations("train", args.final_episodes)
     seen = evaluate_policy(
-        policy,
-        "sorting",
-        split="train",
-        configs=[c.id for c in get_task("sorting").spread_configurations("train", args.final_episodes)],
-        seed=2000,
-        progress=False,
-        temporal_ensemble=te,
+        policy, final.replace(split="train", configs=tuple(c.id for c in spread), seed=2000), progress=False
     )
     result = {
         "label": args.label,

@@ -6,6 +6,7 @@ import av
 
 from conceptact.cli.main import main
 from conceptact.data import LeRobotDataset
+from conceptact.evaluation import EvalConfig
 from conceptact.experiments.demo import DemoConfig, format_table, run_demo
 from conceptact.sim import get_task
 from conceptact.testing import TINY_POLICY
@@ -98,9 +99,8 @@ def test_demo_job_writes_its_report(tmp_path):
         episodes_per_config=1,
         steps=2,
         batch_size=4,
-        eval_episodes=1,
+        eval=EvalConfig(episodes=1, max_steps=15, video_episodes=1),
         train_eval_episodes=2,
-        eval_max_steps=15,
         progress=False,
         policy=dict(TINY_POLICY),
     )

@@ -1,6 +1,6 @@
 import pytest
 
-from conceptact.evaluation import evaluate_policy
+from conceptact.evaluation import EvalConfig, evaluate_policy
 from conceptact.sim import get_task
 from tests.evaluation.conftest import tiny_policy
 
@@ -11,9 +11,8 @@ def test_in_memory_policy_round_robin_and_state_restored():
     policy.train()
     config = policy.config
     configs = ["cube-red-1", "rectangle-yellow-3"]
-    result = evaluate_policy(
-        policy, "sorting", episodes=3, seed=7, max_steps=3, configs=configs, n_action_steps=2, progress=False
-    )
+    cfg = EvalConfig(task="sorting", episodes=3, seed=7, max_steps=3, configs=configs, n_action_steps=2)
+    result = evaluate_policy(policy, cfg, progress=False)
     assert policy.training and policy.config is config
     assert [e.config_id for e in result.episodes] == ["cube-red-1", "rectangle-yellow-3", "cube-red-1"]
     assert [e.seed for e in result.episodes] == [7, 8, 9]
@@ -24,7 +23,7 @@ def test_in_memory_policy_round_robin_and_state_restored():
 
 def test_concept_predictions_and_truth():
     policy = tiny_policy("conceptact")
-    result = evaluate_policy(policy, "sorting", episodes=1, max_steps=2, progress=False)
+    result = evaluate_policy(policy, EvalConfig(task="sorting", episodes=1, max_steps=2), progress=False)
     (episode,) = result.episodes
     schema = get_task("sorting").concept_schema
     assert set(episode.concepts) == set(schema.names)
@@ -37,19 +36,21 @@ def test_concept_predictions_and_truth():
 def test_invalid_arguments():
     policy = tiny_policy("act")
     with pytest.raises(ValueError, match="either n_action_steps or temporal_ensemble"):
-        evaluate_policy(
-            policy, "sorting", episodes=1, max_steps=1, n_action_steps=1, temporal_ensemble=0.01, progress=False
-        )
+        EvalConfig(task="sorting", n_action_steps=1, temporal_ensemble=0.01)
     with pytest.raises(ValueError, match="n_action_steps=9 exceeds chunk_size=5"):
-        evaluate_policy(policy, "sorting", episodes=1, max_steps=1, n_action_steps=9, progress=False)
+        evaluate_policy(policy, EvalConfig(task="sorting", episodes=1, max_steps=1, n_action_steps=9), progress=False)
     assert policy.config.n_action_steps == 5
-    with pytest.raises(ValueError, match="episodes must be"):
-        evaluate_policy(policy, "sorting", episodes=0, progress=False)
+    with pytest.raises(ValueError, match=r"EvalConfig.episodes=0: expected a whole number ≥ 1"):
+        EvalConfig(task="sorting", episodes=0)
+    with pytest.raises(ValueError, match=r"EvalConfig.task='sortng': expected one of \['sorting', 'ordering'\]"):
+        EvalConfig(task="sortng")
+    with pytest.raises(ValueError, match="EvalConfig.task is unset"):
+        evaluate_policy(policy, EvalConfig(), progress=False)
 
 
 def test_ordering_with_heads_policy():
     policy = tiny_policy("conceptact-heads", task="ordering")
-    result = evaluate_policy(policy, "ordering", episodes=1, max_steps=2, progress=False)
+    result = evaluate_policy(policy, EvalConfig(task="ordering", episodes=1, max_steps=2), progress=False)
     (episode,) = result.episodes
     assert episode.max_score == 6 and result.max_score == 6
     schema = get_task("ordering").concept_schema
@@ -87,6 +88,6 @@ def test_closing_error_measures_where_the_hand_closes():
 
 def test_episode_without_closing_has_no_closing_error():
     policy = tiny_policy("act")
-    result = evaluate_policy(policy, "sorting", episodes=1, max_steps=2, progress=False)
+    result = evaluate_policy(policy, EvalConfig(task="sorting", episodes=1, max_steps=2), progress=False)
     assert result.episodes[0].closing_error_mm is None and result.median_closing_error_mm is None
     assert result.summary()["median_closing_error_mm"] is None

@@ -5,6 +5,7 @@ import json
 import pytest
 import torch
 
+from conceptact.evaluation import EvalConfig
 from conceptact.policies import load_policy
 from conceptact.policies.common.pretrained import CheckpointError
 from conceptact.training import TrainConfig, apply_overrides, load_run_config, train
@@ -141,18 +142,20 @@ def test_periodic_simulation_eval_is_logged(tmp_path, method):
     cfg = tiny_config(
         ds,
         tmp_path / "run",
-        steps=2,
+        steps=3,
         holdout=0.0,
         eval_every=2,
-        eval_episodes=2,
-        eval_max_steps=5,
+        eval=EvalConfig(episodes=2, max_steps=5),
         log_every=2,
         save_every=2,
         method=method,
     )
     train(cfg)
     evals = [r for r in read_metrics(tmp_path / "run") if r["split"] == "eval"]
-    assert len(evals) == 1 and evals[0]["step"] == 2
+    assert [r["step"] for r in evals] == [2, 3]  # every eval_every steps, and at the last step
+    full = json.loads((tmp_path / "run" / "evals" / "step_0000003.json").read_text())
+    assert [e["seed"] for e in full["episodes"]] == [3, 4]  # eval seed None: the run's seed (3)
+    assert full["settings"]["split"] == "eval" and full["settings"]["max_steps"] == 5
     assert evals[0]["episodes"] == 2 and 0.0 <= evals[0]["mean_score"] <= 3.0
     assert {"success_rate", "grasp_rate", "wall_time_s"} <= set(evals[0])
     assert evals[0]["train_time_s"] > 0.0  # learning curves plot score against training time
@@ -257,3 +260,30 @@ def test_resuming_a_finished_run_says_it_is_complete(dataset, tmp_path, capsys):
     assert main(["train", "--resume", str(tmp_path / "run")]) == 0
     out = capsys.readouterr().out
     assert "already complete at 6 steps" in out and "nan" not in out
+
+
+def test_eval_config_nests_overrides_and_loads_legacy_flat_fields():
+    cfg = apply_overrides(TrainConfig(), ["--eval.episodes=3", "--eval.task=ordering", "--eval.split=train"])
+    assert cfg.eval.episodes == 3 and cfg.eval.task == "ordering" and cfg.eval.split == "train"
+    assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg  # what config.json round-trips
+    with pytest.raises(ValueError, match=r"unknown evaluation field\(s\) \['epsiodes'\]"):
+        apply_overrides(TrainConfig(), ["--eval.epsiodes=3"])
+    # Run configs saved before EvalConfig kept the fields flat.
+    legacy = TrainConfig.from_dict({"eval_every": 5, "eval_episodes": 4, "eval_task": "sorting", "eval_max_steps": 20})
+    assert legacy.eval_every == 5 and legacy.eval == EvalConfig(task="sorting", episodes=4, max_steps=20)
+    with pytest.raises(ValueError, match=r"TrainConfig.method='conceptactt': expected one of \['act', "):
+        TrainConfig(method="conceptactt")
+    with pytest.raises(ValueError, match=r"EvalConfig.split='test'"):
+        TrainConfig(eval={"split": "test"})
+
+
+def test_keep_checkpoints_prunes_older_ones_and_resume_still_works(tmp_path, dataset):
+    run = tmp_path / "run"
+    cfg = tiny_config(dataset, run, steps=6, save_every=2, keep_checkpoints=1)
+    train(cfg)
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["0000006", "last"]
+    longer = TrainConfig.from_dict({**cfg.to_dict(), "steps": 8})
+    result = train(longer, resume=True, policy_config_dict=load_run_config(run)[1])
+    assert result.step == 8 and sorted(p.name for p in (run / "checkpoints").iterdir()) == ["0000008", "last"]
+    with pytest.raises(ValueError, match="keep_checkpoints=-1"):
+        TrainConfig(keep_checkpoints=-1)

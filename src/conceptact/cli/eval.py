@@ -74,38 +74,32 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from conceptact.cli.main import CLIError
-    from conceptact.evaluation import evaluate_policy
+    from conceptact.evaluation import EvalConfig, evaluate_policy
     from conceptact.policies import load_policy
-    from conceptact.policies.common.pretrained import atomic_write_bytes
-
-    if args.episodes is not None and args.episodes < 1:
-        raise CLIError(f"--episodes must be >= 1, got {args.episodes}")
-    if args.max_steps is not None and args.max_steps < 1:
-        raise CLIError(f"--max-steps must be >= 1, got {args.max_steps}")
     from conceptact.training.checkpoint import resolve_policy_dir
 
-    args.checkpoint = resolve_policy_dir(args.checkpoint)
-    policy = load_policy(args.checkpoint, map_location=_device(args.device))
-    result = evaluate_policy(
-        policy,
-        args.task,
-        split=None if args.split == "all" else args.split,
+    config = EvalConfig(  # validates every value (episodes ≥ 1, …) with the flag's field named
+        task=args.task,
+        split=args.split,
         episodes=args.episodes,
         seed=args.seed,
         rule=args.rule,
-        video_dir=args.video,
-        image_size=tuple(args.image_size) if args.image_size else None,
-        max_steps=args.max_steps,
+        configs=args.configs,
         n_action_steps=args.n_action_steps,
         temporal_ensemble=args.temporal_ensemble,
-        configs=args.configs,
-        progress=not args.no_progress and not args.json,
+        max_steps=args.max_steps,
+        image_size=args.image_size,
+        video_dir=args.video,
     )
+    args.checkpoint = resolve_policy_dir(args.checkpoint)
+    policy = load_policy(args.checkpoint, map_location=_device(args.device))
+    result = evaluate_policy(policy, config, progress=not args.no_progress and not args.json)
     report = result.to_dict()
     report["settings"]["checkpoint"] = str(args.checkpoint)
     out = args.out or args.checkpoint / "eval.json"
     text = json.dumps(report, indent=2)
+    from conceptact.atomic import atomic_write_bytes
+
     atomic_write_bytes(Path(out), (text + "\n").encode())
     if args.json:
         print(text)

@@ -1,7 +1,8 @@
 """``conceptact train``: train a policy on one or more LeRobot v3.0 datasets.
 
 Unknown ``--key=value`` arguments are config overrides: ``--policy.chunk_size=50`` for the policy,
-``--batch_size=16`` (or ``--train.batch_size=16``) for training fields.
+``--eval.episodes=5`` for the periodic evaluation (``EvalConfig``), ``--batch_size=16`` (or
+``--train.batch_size=16``) for training fields.
 """
 
 from __future__ import annotations
@@ -19,8 +20,10 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--data-fraction", type=float, default=None, help="seeded fraction of episodes to train on")
     p.add_argument("--eval-every", type=int, default=None, help="rollouts in simulation every N steps (0 = off)")
-    p.add_argument("--eval-episodes", type=int, default=None)
-    p.add_argument("--eval-task", default=None, help="sorting | ordering (default: inferred from the concepts)")
+    p.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation (--eval.episodes)")
+    p.add_argument(
+        "--eval-task", default=None, help="sorting | ordering (--eval.task; default: inferred from the concepts)"
+    )
     p.add_argument("--config", default=None, metavar="FILE", help="a saved run config (RUN_DIR/config.json)")
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue a run from its last checkpoint")
     p.add_argument("--no-progress", action="store_true")
@@ -47,12 +50,15 @@ def run(args) -> int:
         "seed": args.seed,
         "data_fraction": args.data_fraction,
         "eval_every": args.eval_every,
-        "eval_episodes": args.eval_episodes,
-        "eval_task": args.eval_task,
     }
     if args.resume and any(v is not None for k, v in flags.items() if k not in ("steps", "datasets")):
         raise ValueError("--resume continues a run as configured; only --steps (and --dataset) may change")
+    evals = {"episodes": args.eval_episodes, "task": args.eval_task}
+    evals = {k: v for k, v in evals.items() if v is not None}
+    if args.resume and evals:
+        raise ValueError("--resume continues a run as configured; only --steps (and --dataset) may change")
     values = {**cfg.to_dict(), **{k: v for k, v in flags.items() if v is not None}}
+    values["eval"] = {**values["eval"], **evals}
     if args.no_progress:
         values["progress"] = False
     cfg = apply_overrides(TrainConfig.from_dict(values), args.overrides)

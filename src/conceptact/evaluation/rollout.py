@@ -18,63 +18,48 @@ from pathlib import Path
 import numpy as np
 
 from conceptact.constants import OBS_STATE, TASK
+from conceptact.evaluation.config import EvalConfig
 from conceptact.evaluation.results import ConceptPrediction, EpisodeResult, EvalResult
 from conceptact.sim.tasks import Configuration, Task, get_task
 
 
-def evaluate_policy(
-    policy,
-    task: str | Task,
-    split: str | None = "eval",
-    episodes: int | None = None,
-    seed: int = 0,
-    rule: str | None = None,
-    video_dir: str | Path | None = None,
-    image_size: tuple[int, int] | None = None,
-    max_steps: int | None = None,
-    n_action_steps: int | None = None,
-    temporal_ensemble: float | None = None,
-    configs: Sequence[str] | None = None,
-    progress: bool = True,
-    video_episodes: int | None = None,
-) -> EvalResult:
-    """Roll ``policy`` out and score it; see the module docstring.
+def evaluate_policy(policy, config: EvalConfig, progress: bool = True) -> EvalResult:
+    """Roll ``policy`` out and score it as ``config`` says; see the module docstring and ``EvalConfig``.
 
-    ``episodes=None`` runs one episode per configuration of ``split``; ``N`` runs N episodes round-robin.
-    ``image_size`` defaults to the policy's own, so the processor never resizes. ``max_steps`` overrides
-    the task's episode length (tests, quick checks). ``n_action_steps`` / ``temporal_ensemble`` (the
-    coefficient m) change how the chunks are executed for this evaluation only. ``video_dir`` writes one
-    mp4 per episode (only the first ``video_episodes`` when given).
+    ``config.task`` must be set here (callers with a dataset infer it first, ``infer_task``).
     """
-    task = task if isinstance(task, Task) else get_task(task, rule)
-    chosen = _configurations(task, split, configs)
-    n = len(chosen) if episodes is None else int(episodes)
-    if n < 1:
-        raise ValueError(f"episodes must be ≥ 1, got {episodes}")
-    image_size = tuple(image_size or policy.config.image_size)
-    env = _make_env(policy, task, image_size, max_steps)
+    if config.task is None:
+        raise ValueError("EvalConfig.task is unset: name the task to evaluate in (sorting or ordering)")
+    task = get_task(config.task, config.rule)
+    split = None if config.split == "all" else config.split
+    chosen = _configurations(task, split, config.configs)
+    n = len(chosen) if config.episodes is None else config.episodes
+    seed = config.seed or 0
+    image_size = tuple(config.image_size or policy.config.image_size)
+    env = _make_env(policy, task, image_size, config.max_steps)
+    video_dir = config.video_dir
     settings = {
         "task": task.name,
         "rule": task.rule,
-        "split": split or "all",
+        "split": config.split,
         "episodes": n,
         "seed": seed,
         "max_steps": env.max_episode_steps,
         "image_size": list(image_size),
         "configs": [c.id for c in chosen],
-        "video_dir": None if video_dir is None else str(video_dir),
+        "video_dir": video_dir,
     }
     start = time.perf_counter()
     results: list[EpisodeResult] = []
     try:
-        with _execution(policy, n_action_steps, temporal_ensemble):
+        with _execution(policy, config.n_action_steps, config.temporal_ensemble):
             settings.update(_execution_settings(policy))
             bar = _progress(n, progress, f"eval {task.name}")
             for i in range(n):
-                config = chosen[i % len(chosen)]
-                record = video_episodes is None or i < video_episodes
-                video = _video(video_dir if record else None, i, config, env, policy, image_size)
-                results.append(run_episode(policy, env, config, seed + i, episode=i, video=video))
+                configuration = chosen[i % len(chosen)]
+                record = config.video_episodes is None or i < config.video_episodes
+                video = _video(video_dir if record else None, i, configuration, env, policy, image_size)
+                results.append(run_episode(policy, env, configuration, seed + i, episode=i, video=video))
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix(score=f"{np.mean([r.score for r in results]):.2f}")
@@ -84,7 +69,7 @@ def evaluate_policy(
         env.close()
     return EvalResult(
         task=task.name,
-        split=split or "all",
+        split=config.split,
         settings=settings,
         episodes=results,
         wall_time_s=time.perf_counter() - start,

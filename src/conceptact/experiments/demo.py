@@ -20,14 +20,16 @@ import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-from conceptact.policies.common.pretrained import atomic_write_bytes
+from conceptact.atomic import atomic_write_bytes
+from conceptact.choices import TaskName, check_choice
+from conceptact.evaluation.config import EvalConfig
 from conceptact.workers import map_in_processes, worker_count
 
 
 @dataclass
 class DemoConfig:
     out: str = "demo_output"
-    task: str = "sorting"
+    task: TaskName = "sorting"
     episodes_per_config: int = 2  # 40 training configurations × 2 = 80 demonstrations
     steps: int = 5000  # per method, the methods side by side: ≈ 15–17 min (docs/learning.md, README)
     batch_size: int = 8
@@ -36,17 +38,19 @@ class DemoConfig:
     # held-out grasp rate 60 % → 95 %, ConceptACT's 80 % → 95 % with all 80 episodes).
     holdout: float = 0.0
     methods: tuple[str, ...] = ("act", "conceptact")
-    eval_episodes: int | None = 20  # held-out episodes, round-robin (sorting: 10 configurations × 2); None: 1 each
+    # The held-out evaluation: 20 episodes round-robin (sorting: 10 configurations × 2), one video kept per
+    # method; task None: the demo's task, seed None: the demo's seed. max_steps shortens rollouts (smoke tests).
+    eval: EvalConfig = field(default_factory=lambda: EvalConfig(split="eval", episodes=20, video_episodes=1))
     train_eval_episodes: int = 20  # in-distribution comparison: training configurations spread over the split
-    video_episodes: int = 1  # rollout videos kept per method
     seed: int = 0
     configs: tuple[str, ...] | None = None  # training configurations to collect (None: the whole train split)
-    eval_max_steps: int | None = None  # shorter rollouts (smoke tests); None: the task's limit
     workers: int | None = None  # processes training/evaluating methods side by side (None: one per method ≤ cores)
     progress: bool = True
     policy: dict = field(default_factory=dict)  # policy overrides (tests shrink the model)
 
     def __post_init__(self) -> None:
+        check_choice("DemoConfig.task", self.task, TaskName)
+        self.eval = EvalConfig.from_dict(self.eval, where="DemoConfig.eval")
         if self.steps < 1 or self.episodes_per_config < 1:
             raise ValueError("DemoConfig: steps and episodes_per_config must be ≥ 1")
         if self.workers is not None and self.workers < 1:
@@ -112,34 +116,9 @@ class _StepProgress:
 
 
 def collect_dataset(cfg: DemoConfig, path: Path) -> Path:
-    """Collect once; a complete dataset from an earlier demo run is reused (collection is deterministic)."""
-    from conceptact.data import LeRobotDataset
-    from conceptact.sim import get_task
-    from conceptact.sim.collect import collect_demonstrations
+    from conceptact.experiments.collection import ensure_demonstrations
 
-    configs = list(cfg.configs or [c.id for c in get_task(cfg.task).configurations_for("train")])
-    expected = len(configs) * cfg.episodes_per_config
-    if path.exists():
-        try:
-            ds = LeRobotDataset(path)
-            if ds.num_episodes == expected:
-                print(f"reusing {path} ({ds.num_episodes} episodes)")
-                return path
-        except (ValueError, FileNotFoundError, KeyError):
-            pass  # incomplete or from other settings: collect afresh
-    print(
-        collect_demonstrations(
-            cfg.task,
-            path,
-            split="train",
-            episodes_per_config=cfg.episodes_per_config,
-            configs=configs,
-            seed=cfg.seed,
-            overwrite=True,
-            progress=cfg.progress,
-        )
-    )
-    return path
+    return ensure_demonstrations(cfg.task, path, cfg.episodes_per_config, cfg.configs, cfg.seed, cfg.progress)
 
 
 def train_method(cfg: DemoConfig, method: str, dataset: Path, run_dir: Path) -> Path:
@@ -184,20 +163,17 @@ def evaluate_method(cfg: DemoConfig, method: str, run_dir: Path, report: Path) -
     videos = report / "videos" / method
     if videos.exists():
         shutil.rmtree(videos)
-    common = dict(seed=cfg.seed, progress=cfg.progress, max_steps=cfg.eval_max_steps)
-    held_out = evaluate_policy(
-        policy,
-        cfg.task,
-        split="eval",
-        episodes=cfg.eval_episodes,
-        video_dir=videos,
-        video_episodes=cfg.video_episodes,
-        **common,
+    held_out_cfg = cfg.eval.replace(
+        task=cfg.eval.task or cfg.task,
+        seed=cfg.seed if cfg.eval.seed is None else cfg.eval.seed,
+        video_dir=str(videos) if cfg.eval.video_dir is None else cfg.eval.video_dir,
     )
-    seen = get_task(cfg.task).spread_configurations("train", cfg.train_eval_episodes)
-    in_dist = evaluate_policy(
-        policy, cfg.task, split="train", configs=[c.id for c in seen], episodes=cfg.train_eval_episodes, **common
+    held_out = evaluate_policy(policy, held_out_cfg, progress=cfg.progress)
+    seen = get_task(held_out_cfg.task).spread_configurations("train", cfg.train_eval_episodes)
+    in_dist_cfg = held_out_cfg.replace(
+        split="train", configs=tuple(c.id for c in seen), episodes=cfg.train_eval_episodes, video_dir=None
     )
+    in_dist = evaluate_policy(policy, in_dist_cfg, progress=cfg.progress)
     atomic_write_bytes(report / f"eval_{method}.json", json.dumps(held_out.to_dict(), indent=2).encode())
     atomic_write_bytes(report / f"eval_{method}_train_configs.json", json.dumps(in_dist.to_dict(), indent=2).encode())
     print(

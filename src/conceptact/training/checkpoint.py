@@ -61,6 +61,16 @@ def save_checkpoint(run_dir: Path, step: int, policy, optimizer, scheduler) -> P
     return final
 
 
+def prune_checkpoints(run_dir: Path, keep: int) -> None:
+    """Delete all but the newest ``keep`` checkpoints (never the one ``checkpoints/last`` names)."""
+    root = run_dir / "checkpoints"
+    last = last_checkpoint(run_dir).name
+    steps = sorted((p for p in root.iterdir() if p.is_dir() and p.name.isdigit()), key=lambda p: int(p.name))
+    for path in steps[:-keep] if keep > 0 else []:
+        if path.name != last:
+            shutil.rmtree(path)
+
+
 def last_checkpoint(run_dir: Path) -> Path:
     pointer = run_dir / "checkpoints" / "last"
     if not pointer.is_file():

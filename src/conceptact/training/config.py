@@ -12,6 +12,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from conceptact.choices import Method, Preset, check_choice, check_fields
+from conceptact.evaluation.config import EvalConfig
+
 LR_SCHEDULES = ("constant", "cosine")
 PRECISIONS = ("auto", "fp32", "bf16")
 # Training defaults per preset, for the fields left at None (the policy side of a preset is in
@@ -25,8 +28,8 @@ TRAIN_PRESETS: dict[str, dict[str, Any]] = {
 @dataclass
 class TrainConfig:
     datasets: list[str] = field(default_factory=list)  # LeRobot v3.0 dataset directories
-    method: str = "conceptact"  # act | conceptact | conceptact-heads
-    preset: str = "cpu"  # paper | cpu (policies/act/configuration_act.py)
+    method: Method = "conceptact"
+    preset: Preset = "cpu"  # policies/act/configuration_act.py
     steps: int = 1000
     batch_size: int = 8  # global batch (split across processes under torchrun); paper: 8
     seed: int = 0
@@ -48,16 +51,18 @@ class TrainConfig:
     val_every: int = 250
     val_batches: int = 8  # validation loss over at most this many batches of the hold-out
     save_every: int = 1000
-    eval_every: int = 0  # periodic rollouts in simulation (0 = off)
-    eval_episodes: int = 10  # paper: 10 test episodes per evaluation
-    eval_task: str | None = None  # sorting | ordering; inferred from the concept classes when unset
-    eval_max_steps: int | None = None  # shorter rollouts for quick checks; None: the task's episode limit
+    keep_checkpoints: int = 0  # keep only the newest N checkpoints (0: all); sweeps keep 1 (≈ 80 MB each at cpu)
+    eval_every: int = 0  # periodic rollouts in simulation every N steps and at the last (0 = off)
+    # What each periodic evaluation runs (paper: 10 held-out episodes); task None: inferred from the concept
+    # classes; seed None: the run's seed. Each evaluation's episodes land in RUN_DIR/evals/step_N.json.
+    eval: EvalConfig = field(default_factory=lambda: EvalConfig(episodes=10))
     progress: bool = True
 
     def __post_init__(self) -> None:
         self.datasets = [str(d) for d in self.datasets]
-        if self.preset not in TRAIN_PRESETS:
-            raise ValueError(f"TrainConfig.preset={self.preset!r}: expected one of {sorted(TRAIN_PRESETS)}")
+        check_choice("TrainConfig.method", self.method, Method)
+        check_choice("TrainConfig.preset", self.preset, Preset)
+        self.eval = EvalConfig.from_dict(self.eval, where="TrainConfig.eval")
         for name, value in TRAIN_PRESETS[self.preset].items():
             if getattr(self, name) is None:
                 setattr(self, name, value)
@@ -72,8 +77,10 @@ class TrainConfig:
         for name in ("log_every", "val_every", "save_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"TrainConfig.{name}={getattr(self, name)}: must be ≥ 1")
-        if self.eval_every < 0 or self.eval_episodes < 1:
-            raise ValueError("TrainConfig.eval_every must be ≥ 0 and eval_episodes ≥ 1")
+        if self.keep_checkpoints < 0:
+            raise ValueError(f"TrainConfig.keep_checkpoints={self.keep_checkpoints}: must be ≥ 0 (0 keeps all)")
+        if self.eval_every < 0:
+            raise ValueError(f"TrainConfig.eval_every={self.eval_every}: must be ≥ 0")
         if self.lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"TrainConfig.lr_schedule={self.lr_schedule!r}: expected one of {list(LR_SCHEDULES)}")
         if self.precision not in PRECISIONS:
@@ -88,11 +95,23 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "config") -> TrainConfig:
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"{where}: unknown training field(s) {unknown}; known: {sorted(known)}")
+        data = _nest_legacy_eval_fields(data)
+        check_fields(where, data, cls, "training field")
         return cls(**data)
+
+
+# Run configs saved before EvalConfig existed kept these flat; they load into `eval` unchanged in meaning.
+_LEGACY_EVAL_FIELDS = {"eval_episodes": "episodes", "eval_task": "task", "eval_max_steps": "max_steps"}
+
+
+def _nest_legacy_eval_fields(data: dict[str, Any]) -> dict[str, Any]:
+    flat = {new: data[old] for old, new in _LEGACY_EVAL_FIELDS.items() if old in data}
+    if not flat:
+        return data
+    rest = {k: v for k, v in data.items() if k not in _LEGACY_EVAL_FIELDS}
+    nested = rest.get("eval") or {}
+    nested = nested.to_dict() if isinstance(nested, EvalConfig) else dict(nested)
+    return {**rest, "eval": {**nested, **flat}}
 
 
 def parse_value(text: str) -> Any:
@@ -109,19 +128,22 @@ def parse_value(text: str) -> Any:
 
 
 def apply_overrides(config: TrainConfig, overrides: list[str]) -> TrainConfig:
-    """``--policy.chunk_size=50`` / ``--train.batch_size=16`` / ``--batch_size=16`` style overrides."""
+    """``--policy.chunk_size=50`` / ``--eval.episodes=5`` / ``--train.batch_size=16`` / ``--batch_size=16``."""
     values = config.to_dict()
     train_fields = set(values)
     for item in overrides:
         if not item.startswith("--") or "=" not in item:
-            raise ValueError(f"override {item!r}: expected --policy.FIELD=VALUE or --FIELD=VALUE")
+            raise ValueError(f"override {item!r}: expected --policy.FIELD=VALUE, --eval.FIELD=VALUE or --FIELD=VALUE")
         key, raw = item[2:].split("=", 1)
         value = parse_value(raw)
         if key.startswith("policy."):
             values["policy"] = {**values["policy"], key[len("policy.") :]: value}
             continue
+        if key.startswith("eval."):
+            values["eval"] = {**values["eval"], key[len("eval.") :]: value}  # EvalConfig names an unknown one
+            continue
         key = key.removeprefix("train.")
-        if key not in train_fields or key == "policy":
+        if key not in train_fields or key in ("policy", "eval"):
             raise ValueError(f"override {item!r}: unknown field {key!r}; training fields: {sorted(train_fields)}")
         values[key] = value
     return TrainConfig.from_dict(values, where="overrides")

@@ -22,6 +22,7 @@ from conceptact.training.checkpoint import (
     POLICY_DIR,
     last_checkpoint,
     load_training_state,
+    prune_checkpoints,
     save_checkpoint,
     set_rng_state,
 )
@@ -43,6 +44,8 @@ from conceptact.training.setup import (
     resolve_policy_config,
     simulated_task,
 )
+
+EVALS_DIR = "evals"  # RUN_DIR/evals/step_NNNNNNN.json: each periodic evaluation's full result
 
 
 @dataclass
@@ -124,12 +127,15 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
             bar.set_postfix(loss=f"{metrics['loss']:.3f}", samples_s=f"{rate:.1f}")
         if data.val is not None and (done % cfg.val_every == 0 or done == cfg.steps):
             logger.log(done, "val", {**validate(policy, data.val, cfg, device), "train_time_s": train_time})
-        if cfg.eval_every and done % cfg.eval_every == 0 and info.is_main:
-            logger.log(done, "eval", {**evaluate_in_sim(policy, cfg, data), "train_time_s": train_time})
+        if cfg.eval_every and (done % cfg.eval_every == 0 or done == cfg.steps) and info.is_main:
+            summary = evaluate_in_sim(policy, cfg, data, run_dir / EVALS_DIR / f"step_{done:07d}.json")
+            logger.log(done, "eval", {**summary, "train_time_s": train_time})
             tic = time.perf_counter()  # the throughput window measures training only
         if done % cfg.save_every == 0 or done == cfg.steps:
             if info.is_main:
                 ckpt = save_checkpoint(run_dir, done, policy, optimizer, scheduler)
+                if cfg.keep_checkpoints:
+                    prune_checkpoints(run_dir, cfg.keep_checkpoints)
             barrier(info)
     bar.close()
     logger.close()
@@ -210,19 +216,17 @@ def validate(policy, dataset, cfg: TrainConfig, device: torch.device) -> dict:
     return {k: v / batches for k, v in sums.items()}
 
 
-def evaluate_in_sim(policy, cfg: TrainConfig, data) -> dict:
+def evaluate_in_sim(policy, cfg: TrainConfig, data, path: Path | None = None) -> dict:
+    """One periodic evaluation per ``cfg.eval``; its full result (every episode) is written to ``path``."""
     from conceptact.evaluation import evaluate_policy
 
-    task = cfg.eval_task or infer_task(data.schema)
-    result = evaluate_policy(
-        policy,
-        task,
-        split="eval",
-        episodes=cfg.eval_episodes,
-        seed=cfg.seed,
-        progress=False,
-        max_steps=cfg.eval_max_steps,
+    config = cfg.eval.replace(
+        task=cfg.eval.task or infer_task(data.schema),
+        seed=cfg.seed if cfg.eval.seed is None else cfg.eval.seed,
     )
+    result = evaluate_policy(policy, config, progress=False)
+    if path is not None:
+        atomic_write_bytes(path, json.dumps(result.to_dict(), indent=2).encode())
     return {**result.summary(), "wall_time_s": result.wall_time_s}
 
 
@@ -230,7 +234,8 @@ def infer_task(schema) -> str:
     task = simulated_task(schema)
     if task is None:
         raise ValueError(
-            "cannot tell the simulated task from the dataset's concepts; pass --eval-task sorting|ordering"
+            "cannot tell the simulated task from the dataset's concepts; pass --eval-task sorting|ordering "
+            "(TrainConfig.eval.task)"
         )
     return task
 
@@ -248,6 +253,7 @@ def _prepare_run_dir(run_dir: Path, cfg: TrainConfig, policy_config, data) -> No
     }
     atomic_write_bytes(run_dir / "config.json", json.dumps(saved, indent=2).encode())
     (run_dir / METRICS_FILE).unlink(missing_ok=True)
+    _drop_evals_after(run_dir, -1)  # from an attempt killed before its first checkpoint
 
 
 def _restore(run_dir: Path, policy, optimizer, scheduler) -> int:
@@ -260,7 +266,14 @@ def _restore(run_dir: Path, policy, optimizer, scheduler) -> int:
     scheduler.load_state_dict(state["scheduler"])
     set_rng_state(state["rng"])
     step = int(state["step"])
+    _drop_evals_after(run_dir, step)
     return step, _truncate_metrics(run_dir / METRICS_FILE, step)
+
+
+def _drop_evals_after(run_dir: Path, step: int) -> None:
+    for path in (run_dir / EVALS_DIR).glob("step_*.json"):
+        if int(path.stem.removeprefix("step_")) > step:
+            path.unlink()
 
 
 def _truncate_metrics(path: Path, step: int) -> float:

@@ -6,6 +6,8 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+from conceptact.choices import check_fields
+
 
 @dataclass
 class ACTConfig:
@@ -114,10 +116,7 @@ class ACTConfig:
         kind = data.pop("type", cls.type)
         if kind != cls.type:
             raise ValueError(f"config is for policy type {kind!r}, not {cls.type!r}")
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown {cls.__name__} field(s) {unknown}")
+        check_fields("policy config", data, cls, f"{cls.__name__} field")
         return cls(**data)
 
     def replace(self, **changes: Any) -> ACTConfig:

@@ -1,0 +1,51 @@
+"""Demonstrations an experiment needs, collected once by the scripted demonstrator and then reused."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+
+def ensure_demonstrations(
+    task: str,
+    path: Path,
+    episodes_per_config: int,
+    configs: Sequence[str] | None = None,
+    seed: int = 0,
+    progress: bool = True,
+) -> Path:
+    """A LeRobot dataset of ``task``'s training configurations at ``path``: reused when it already holds the
+    expected number of episodes (collection is deterministic in ``seed``), else collected afresh.
+    """
+    # Training may follow in this same process (a one-worker sweep). Importing torchvision (torch._dynamo →
+    # triton, which carries its own LLVM) after Mesa's EGL renderer has loaded its LLVM segfaults; the other
+    # order is safe, so the policies are imported before the first frame is rendered.
+    import conceptact.policies  # noqa: F401
+    from conceptact.data import LeRobotDataset
+    from conceptact.sim import get_task
+    from conceptact.sim.collect import collect_demonstrations
+
+    configs = list(configs or [c.id for c in get_task(task).configurations_for("train")])
+    expected = len(configs) * episodes_per_config
+    if path.exists():
+        try:
+            ds = LeRobotDataset(path)
+            if ds.num_episodes == expected:
+                print(f"reusing {path} ({ds.num_episodes} episodes)", flush=True)
+                return path
+        except (ValueError, FileNotFoundError, KeyError):
+            pass  # incomplete or from other settings: collect afresh
+    print(
+        collect_demonstrations(
+            task,
+            path,
+            split="train",
+            episodes_per_config=episodes_per_config,
+            configs=configs,
+            seed=seed,
+            overwrite=True,
+            progress=progress,
+        ),
+        flush=True,
+    )
+    return path
