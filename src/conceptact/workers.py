@@ -47,8 +47,8 @@ def map_in_processes(
     """
     if workers <= 1:
         return [fn(x) for x in items]
-    with _children_share_cores(workers):
-        pool = _spawn().Pool(workers, maxtasksperchild=1)
+    with children_share_cores(workers):
+        pool = spawn_context().Pool(workers, maxtasksperchild=1)
         try:
             jobs = [pool.apply_async(fn, (x,)) for x in items]
             while True:
@@ -69,14 +69,14 @@ def map_in_processes(
     return results
 
 
-def _spawn() -> multiprocessing.context.BaseContext:
+def spawn_context() -> multiprocessing.context.BaseContext:
     # A fresh interpreter per worker: it imports torch after reading its thread share (fork would inherit
     # the parent's already-started OpenMP runtime, and forking a process with threads is unsafe).
     return multiprocessing.get_context("spawn")
 
 
 @contextmanager
-def _children_share_cores(workers: int) -> Iterator[None]:
+def children_share_cores(workers: int) -> Iterator[None]:
     """Tell processes spawned inside the block that ``workers`` of them share the cores."""
     before = os.environ.get(PROCESSES_VAR)
     os.environ[PROCESSES_VAR] = str(workers)

@@ -18,6 +18,8 @@ COMMANDS = [
     "conceptact.cli.collect",
     "conceptact.cli.render",
     "conceptact.cli.eval",
+    "conceptact.cli.sweep",
+    "conceptact.cli.report",
 ]
 
 

@@ -1,0 +1,52 @@
+"""``conceptact sweep FILE|NAME --out DIR``: run a study (every task × method × fraction × seed cell).
+
+``NAME`` is a shipped sweep: ``tiny`` (minutes on a laptop CPU; the tests run it), ``cpu`` (a few hours on
+2 cores: a small but real answer), ``paper`` (the full study, GPU scale). Rerun the same command to continue
+an interrupted sweep; then ``conceptact report DIR``.
+"""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("sweep", help="run a study: every cell of a sweep file", description=__doc__.splitlines()[0])
+    p.add_argument("sweep", metavar="FILE|NAME", help="a sweep TOML file, or a shipped sweep: tiny, cpu, paper")
+    p.add_argument("--out", required=True, metavar="DIR", help="sweep directory (rerun with it to continue)")
+    p.add_argument("--executor", choices=("local", "ray"), default="local")
+    p.add_argument(
+        "--workers", type=int, default=None, help="local: cells side by side, one core each (default: one per core)"
+    )
+    p.add_argument("--address", default=None, help="ray: cluster address (default: start a local instance)")
+    p.add_argument("--cpus-per-cell", type=float, default=1.0, help="ray: CPUs each cell asks for")
+    p.add_argument("--gpus-per-cell", type=float, default=0.0, help="ray: GPUs each cell asks for")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from conceptact.experiments.executors import make_executor
+    from conceptact.experiments.sweep import run_sweep
+    from conceptact.experiments.sweep_config import load_sweep
+
+    sweep = load_sweep(args.sweep)
+    if args.executor == "ray":
+        if args.workers is not None:
+            raise ValueError("--workers is for --executor local; Ray places cells by --cpus-per-cell/--gpus-per-cell")
+        executor = make_executor(
+            "ray", address=args.address, cpus_per_cell=args.cpus_per_cell, gpus_per_cell=args.gpus_per_cell
+        )
+    else:
+        executor = make_executor("local", workers=args.workers)
+    summary = run_sweep(sweep, args.out, executor, progress=not args.no_progress)
+    print(
+        f"{args.out}: {summary.skipped + summary.finished}/{summary.cells} cells finished "
+        f"({summary.finished} now, {summary.skipped} before), {len(summary.failed)} failed; "
+        f"{summary.wall_time_s / 60:.1f} min, {summary.cells_per_hour:.1f} cells/hour"
+    )
+    for cell, error in summary.failed:
+        print(f"  failed {cell}: {error}")
+    if summary.failed:
+        print("rerun the same command to retry the failed cells")
+        return 1
+    print(f"next: conceptact report {args.out}")
+    return 0

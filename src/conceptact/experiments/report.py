@@ -1,0 +1,469 @@
+"""``conceptact report DIR``: a sweep's results as the paper's tables, a JSON summary and plots.
+
+The paper aggregates "across the full training trajectory", so a *stratum* (a "task" in rliable's sense: a
+column of the ``(runs, tasks)`` arrays ``conceptact.stats`` consumes) is one (task, data fraction,
+evaluation step) combination, and a *run* is one seed. A run's score in a stratum is that evaluation's
+``normalized_score`` (the mean over its episodes of score / task maximum). Two views:
+
+- *sample efficiency*: every fraction × step (the paper's probability-of-improvement table);
+- *learning efficiency*: fraction 1.0 only, so the strata are the steps (the paper's optimality-gap table);
+  the largest fraction when 1.0 was not swept.
+
+"Both" concatenates the tasks' strata (columns) over the seeds a method keeps in every task. Per method and
+task, only seeds with an ok evaluation in every stratum of that method's cells are kept (a failed or
+unfinished cell drops its seed), and the compared methods share one set of strata, the intersection of
+theirs; everything dropped is listed under ``excluded``. The table is read only through ``ResultsTable``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from conceptact import stats
+from conceptact.atomic import atomic_write_bytes
+from conceptact.experiments import report_plots
+from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
+
+REPORT_DIR = "report"
+BOTH = "both"
+METRICS = {"optimality_gap": stats.optimality_gap, "iqm": stats.iqm, "mean": stats.mean}
+STRATUM_DEFINITION = (
+    "a stratum is one (task, data fraction, evaluation step); a run is one seed; a run's score in a stratum is "
+    "that evaluation's normalized_score (mean over episodes of score / task maximum). Sample efficiency: all "
+    "fractions x steps; learning efficiency: the largest fraction (1.0) only, strata = steps. Both: the tasks' "
+    "strata side by side, over the seeds kept in every task."
+)
+
+
+@dataclass
+class View:
+    """One view's score arrays, keyed by task (and ``both``): the strata (columns) and each method's seeds (rows)."""
+
+    strata: dict[str, list[tuple[str, float, int]]] = field(default_factory=dict)  # key -> [(task, fraction, step)]
+    seeds: dict[str, dict[str, list[int]]] = field(default_factory=dict)  # key -> method -> seeds
+    scores: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # key -> method -> (seeds, strata)
+    excluded: list[dict] = field(default_factory=list)
+
+
+def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.95, seed: int = 0) -> dict:
+    """Write ``DIR/report/`` (report.md, report.json, PNGs) and return the report.json dict."""
+    if reps < 1 or not 0.0 < confidence < 1.0:
+        raise ValueError(f"reps={reps}, confidence={confidence}: reps must be >= 1 and confidence in (0, 1)")
+    sweep_dir = Path(sweep_dir)
+    rows, tasks, methods = read_results(sweep_dir)
+    settings = {"reps": reps, "confidence": confidence, "seed": seed}
+    learning_fraction = learning_fractions(rows, tasks)
+    sample = score_arrays(rows, tasks, methods)
+    learning = score_arrays(rows, tasks, methods, learning_fraction)
+    accuracy, missing_evals = concept_accuracy(sweep_dir, rows, tasks, methods)
+    report = {
+        "tasks": tasks,
+        "methods": [{"name": m, "policy": p} for m, p in methods.items()],
+        "probability_of_improvement": poi_estimates(sample, **settings),
+        **metric_estimates(learning, **settings),
+        "sample_efficiency": metric_estimates(sample, **settings),
+        "concept_accuracy": accuracy,
+        "strata": {
+            "definition": STRATUM_DEFINITION,
+            "sample_efficiency": _strata_summary(sample),
+            "learning_efficiency": _strata_summary(learning),
+            "learning_fraction": learning_fraction,
+        },
+        "excluded": [{"view": "sample_efficiency", **e} for e in sample.excluded]
+        + [{"view": "learning_efficiency", **e} for e in learning.excluded]
+        + missing_evals,
+        "failed_cells": failed_cells(rows),
+        "cells": {
+            "finished": len({r["cell"] for r in rows if r["status"] == OK}),
+            "failed": len(failed_cells(rows)),
+            "seeds": sorted({r["seed"] for r in rows}),
+        },
+        "settings": settings,
+    }
+    out = sweep_dir / REPORT_DIR
+    report["plots"] = [p.name for p in _plots(report, rows, learning_fraction, out)]
+    atomic_write_bytes(out / "report.json", (json.dumps(report, indent=2) + "\n").encode())
+    atomic_write_bytes(out / "report.md", render_markdown(report, sweep_dir).encode())
+    return report
+
+
+def read_results(sweep_dir: Path) -> tuple[list[dict], list[str], dict[str, str | None]]:
+    """(rows, tasks with results in sweep.json's order, {method: policy} in sweep.json's order).
+
+    Without sweep.json, or for names it does not list, the order of first appearance in the table.
+    """
+    table = ResultsTable(sweep_dir)
+    if not sweep_dir.is_dir() or not table.exists():
+        raise FileNotFoundError(f"{sweep_dir / RESULTS_FILE}: no such file (is {sweep_dir} a sweep's directory?)")
+    rows = table.rows()
+    if not any(r["status"] == OK for r in rows):
+        raise ValueError(f"{table.path}: nothing has finished yet ({len(failed_cells(rows))} failed cell(s))")
+    config_path = sweep_dir / "sweep.json"
+    try:
+        config = json.loads(config_path.read_text()) if config_path.is_file() else {}
+        listed = [m["name"] for m in config.get("methods", [])]
+        policies = {m["name"]: m.get("policy") for m in config.get("methods", [])}
+        listed_tasks = list(config.get("tasks", []))
+    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError, KeyError, TypeError) as err:
+        raise ValueError(f"{config_path}: not a sweep config with tasks and methods[].name ({err!r})") from err
+    for r in rows:
+        policies[r["method"]] = policies.get(r["method"]) or r["policy"]
+    order = list(dict.fromkeys(listed + [r["method"] for r in rows]))
+    seen = {r["method"] for r in rows}
+    ok_tasks = {r["task"] for r in rows if r["status"] == OK}
+    tasks = [t for t in dict.fromkeys(listed_tasks + [r["task"] for r in rows]) if t in ok_tasks]
+    return rows, tasks, {m: policies[m] for m in order if m in seen}
+
+
+def learning_fractions(rows: list[dict], tasks: list[str]) -> dict[str, float]:
+    """Per task, the fraction of the learning-efficiency view: 1.0, or the largest evaluated."""
+    out = {}
+    for task in tasks:
+        fractions = {r["fraction"] for r in _ok(rows) if r["task"] == task}
+        out[task] = 1.0 if 1.0 in fractions else max(fractions)
+    return out
+
+
+def score_arrays(
+    rows: list[dict], tasks: list[str], methods: Mapping[str, object], fractions: Mapping[str, float] | None = None
+) -> View:
+    """Score arrays over the strata each task's methods share, plus ``both``; ``fractions`` keeps one per task."""
+    view = View()
+    status = {r["cell"]: r["status"] for r in rows}
+    for task in tasks:
+        all_seeds = sorted({r["seed"] for r in rows if r["task"] == task})
+        ok = [r for r in _ok(rows) if r["task"] == task and (fractions is None or r["fraction"] == fractions[task])]
+        kept = {}  # method -> (seeds, {(seed, fraction, step): score})
+        for method in methods:
+            got = {(r["seed"], r["fraction"], r["step"]): r["normalized_score"] for r in ok if r["method"] == method}
+            if not got:
+                view.excluded.append({"task": task, "method": method, "reason": "no ok evaluation"})
+                continue
+            strata = {k[1:] for k in got}
+            seeds = [s for s in all_seeds if all((s, *st) in got for st in strata)]
+            for s in sorted(set(all_seeds) - set(seeds)):
+                missing = sorted(st for st in strata if (s, *st) not in got)
+                view.excluded.append(_dropped_seed(status, task, method, s, missing))
+            if not seeds:
+                view.excluded.append({"task": task, "method": method, "reason": "no seed has every evaluation"})
+                continue
+            kept[method] = (seeds, got)
+        shared = sorted(set.intersection(*({k[1:] for k in got} for _, got in kept.values()))) if kept else []
+        for method, (_, got) in kept.items():
+            for fraction, step in sorted({k[1:] for k in got} - set(shared)):
+                view.excluded.append(
+                    {
+                        "task": task,
+                        "method": method,
+                        "stratum": [fraction, step],
+                        "reason": "not shared by every method",
+                    }
+                )
+        if not shared:
+            view.excluded.append({"task": task, "reason": "the methods share no (fraction, step) with results"})
+            continue
+        view.strata[task] = [(task, f, step) for f, step in shared]
+        view.seeds[task] = {m: seeds for m, (seeds, _) in kept.items()}
+        view.scores[task] = {
+            m: np.array([[got[(s, *st)] for st in shared] for s in seeds]) for m, (seeds, got) in kept.items()
+        }
+    if len(tasks) > 1:
+        _add_both(view, tasks, methods)
+    return view
+
+
+def _add_both(view: View, tasks: list[str], methods: Mapping[str, object]) -> None:
+    """Concatenate the tasks' columns, over each method's seeds kept in every task."""
+    if not all(t in view.scores for t in tasks):
+        view.excluded.append({"task": BOTH, "reason": "a task has no shared strata"})
+        return
+    seeds, scores = {}, {}
+    for method in methods:
+        lacking = [t for t in tasks if method not in view.scores[t]]
+        common = sorted(set.intersection(*(set(view.seeds[t][method]) for t in tasks))) if not lacking else []
+        for s in sorted({s for t in tasks if not lacking for s in view.seeds[t][method]} - set(common)):
+            view.excluded.append({"task": BOTH, "method": method, "seed": s, "reason": "not kept in every task"})
+        if not common:
+            reason = f"no scores for {', '.join(lacking)}" if lacking else "no seed kept in every task"
+            view.excluded.append({"task": BOTH, "method": method, "reason": reason})
+            continue
+        seeds[method] = common
+        scores[method] = np.hstack(
+            [view.scores[t][method][[view.seeds[t][method].index(s) for s in common]] for t in tasks]
+        )
+    if scores:
+        view.strata[BOTH] = [st for t in tasks for st in view.strata[t]]
+        view.seeds[BOTH], view.scores[BOTH] = seeds, scores
+
+
+def _dropped_seed(status: dict[str, str], task: str, method: str, seed: int, missing: list[tuple[float, int]]) -> dict:
+    """Why ``seed`` lacks some of ``method``'s strata (``status``: cell -> ok/failed), one reason per cell."""
+    reasons = []
+    for fraction in sorted({f for f, _ in missing}):
+        cell = f"{task}/{method}/f{fraction:.2f}/s{seed}"
+        steps = [step for f, step in missing if f == fraction]
+        if status.get(cell) == FAILED:
+            reasons.append(f"{cell} failed")
+        elif cell not in status:
+            reasons.append(f"{cell} is not in the table (unfinished)")
+        else:
+            reasons.append(f"{cell} has no ok evaluation at step(s) {steps}")
+    return {"task": task, "method": method, "seed": seed, "missing_strata": len(missing), "reason": "; ".join(reasons)}
+
+
+def metric_estimates(view: View, reps: int, confidence: float, seed: int) -> dict:
+    """``{metric: {key: {method: estimate dict}}}`` for optimality gap, IQM and mean."""
+    return {
+        name: {
+            key: _dicts(stats.interval_estimates(scores, fn, reps, confidence, seed))
+            for key, scores in view.scores.items()
+        }
+        for name, fn in METRICS.items()
+    }
+
+
+def poi_estimates(view: View, reps: int, confidence: float, seed: int) -> dict:
+    """``{key: {"X > Y": estimate dict}}`` for every method X and every Y listed after it."""
+    out = {}
+    for key, scores in view.scores.items():
+        order = list(scores)
+        pairs = {f"{x} > {y}": (scores[x], scores[y]) for i, x in enumerate(order) for y in order[i + 1 :]}
+        out[key] = _dicts(stats.interval_estimates(pairs, stats.probability_of_improvement, reps, confidence, seed))
+    return out
+
+
+def concept_accuracy(
+    sweep_dir: Path, rows: list[dict], tasks: list[str], methods: Mapping[str, object]
+) -> tuple[dict, list[dict]]:
+    """``{task: {method: {class: {mean, cells}}}}`` from each finished cell's final eval.json (held-out
+    configurations), averaged over seeds and fractions; and the cells skipped, with why.
+    """
+    values: dict[tuple[str, str], dict[str, list[float]]] = {}
+    skipped = []
+    finished = {r["cell"]: (r["task"], r["method"]) for r in _ok(rows)}
+    for cell, (task, method) in finished.items():
+        path = sweep_dir / "runs" / cell / "eval.json"
+        try:
+            accuracy = json.loads(path.read_text()).get("concept_accuracy") or {}
+        except FileNotFoundError:
+            skipped.append(
+                {"view": "concept_accuracy", "task": task, "method": method, "cell": cell, "reason": f"no {path}"}
+            )
+            continue
+        except (json.JSONDecodeError, UnicodeDecodeError, AttributeError) as err:
+            why = f"{path} unreadable ({err})"
+            skipped.append({"view": "concept_accuracy", "task": task, "method": method, "cell": cell, "reason": why})
+            continue
+        for name, value in accuracy.items():
+            if value is not None:
+                values.setdefault((task, method), {}).setdefault(name, []).append(float(value))
+    out = {}
+    for task in tasks:
+        for method in methods:
+            for name, v in values.get((task, method), {}).items():
+                entry = {"mean": float(np.mean(v)), "cells": len(v)}
+                out.setdefault(task, {}).setdefault(method, {})[name] = entry
+    return out, skipped
+
+
+def failed_cells(rows: list[dict]) -> list[dict]:
+    return [{"cell": r["cell"], "error": r["error"]} for r in rows if r["status"] == FAILED]
+
+
+def _ok(rows: list[dict]) -> list[dict]:
+    """Evaluations with a score (a null score is treated as a missing evaluation, never as NaN)."""
+    return [r for r in rows if r["status"] == OK and r["normalized_score"] is not None]
+
+
+def _dicts(estimates: Mapping[str, stats.Estimate]) -> dict:
+    return {k: e.to_dict() for k, e in estimates.items()}
+
+
+def _strata_summary(view: View) -> dict:
+    return {
+        key: {
+            "count": len(strata),
+            "strata": [{"task": t, "fraction": f, "step": s} for t, f, s in strata],
+            "seeds": view.seeds[key],
+        }
+        for key, strata in view.strata.items()
+    }
+
+
+# --- plots -------------------------------------------------------------------------------------------------
+def _plots(report: dict, rows: list[dict], learning_fraction: dict[str, float], out: Path) -> list[Path]:
+    methods = [m["name"] for m in report["methods"]]
+    ok = _ok(rows)
+    last = {}  # cell -> its final evaluation
+    for r in ok:
+        if r["cell"] not in last or r["step"] > last[r["cell"]]["step"]:
+            last[r["cell"]] = r
+    paths = []
+    for task in report["tasks"]:
+        final = _curves(methods, [r for r in last.values() if r["task"] == task], "fraction", "normalized_score")
+        paths.append(report_plots.plot_score_vs_fraction(final, task, out / f"score_vs_fraction_{task}.png"))
+        at = [r for r in ok if r["task"] == task and r["fraction"] == learning_fraction[task]]
+        score = _curves(methods, at, "step", "normalized_score")
+        val = _curves(methods, at, "step", "val_loss")
+        fraction = learning_fraction[task]
+        paths.append(report_plots.plot_learning(score, val, task, fraction, out / f"learning_{task}.png"))
+    key = BOTH if BOTH in report["optimality_gap"] else report["tasks"][0]
+    if report["optimality_gap"].get(key):
+        panels = {label: report[name][key] for name, label in _METRIC_LABELS.items()}
+        title = f"learning efficiency, {_label(key)} ({report['settings']['confidence']:.0%} CI)"
+        paths.append(report_plots.plot_interval_estimates(panels, title, out / "interval_estimates.png"))
+    return paths
+
+
+def _curves(methods: list[str], rows: list[dict], x: str, y: str) -> dict[str, dict]:
+    """{method: {x: [y over seeds]}}, for the methods with any non-null y."""
+    out: dict[str, dict] = {}
+    for r in rows:
+        if r[y] is not None:
+            out.setdefault(r["method"], {}).setdefault(r[x], []).append(r[y])
+    return {m: out[m] for m in methods if m in out}
+
+
+# --- markdown ----------------------------------------------------------------------------------------------
+_METRIC_LABELS = {"iqm": "IQM", "mean": "Mean", "optimality_gap": "Optimality gap"}
+
+
+def render_markdown(report: dict, sweep_dir: Path) -> str:
+    """report.md: a header saying what was aggregated, then the tables."""
+    s, cells = report["settings"], report["cells"]
+    lines = [
+        f"# Sweep report: {sweep_dir}",
+        "",
+        f"- Cells: {cells['finished']} finished, {cells['failed']} failed; seeds {cells['seeds']}.",
+        f"- Strata: {STRATUM_DEFINITION}",
+        f"- Strata per view: {_strata_counts(report)}.",
+        f"- Learning-efficiency fraction per task: {_learning_fraction_note(report)}.",
+        f"- Intervals: {s['confidence']:.0%} percentile intervals over {s['reps']} stratified bootstrap resamples "
+        f"(numpy default_rng seed {s['seed']}).",
+        "",
+        "## Probability of improvement (sample efficiency)",
+        "",
+        poi_markdown(report),
+        "",
+        "## Optimality gap (learning efficiency; lower is better)",
+        "",
+        _learning_table(report),
+        "",
+        "## Aggregate metrics (sample efficiency)",
+        "",
+        _aggregate_table(report),
+        "",
+        "## Concept-prediction accuracy (held-out configurations, final evaluation)",
+        "",
+        _concept_table(report),
+    ]
+    if report["excluded"]:
+        lines += ["", "## Excluded", ""] + _excluded_lines(report["excluded"])
+    if report["failed_cells"]:
+        lines += ["", "## Failed cells", ""] + [f"- `{c['cell']}`: {c['error']}" for c in report["failed_cells"]]
+    lines += ["", "## Plots", ""] + [f"![{name}]({name})" for name in report["plots"]]
+    return "\n".join(lines) + "\n"
+
+
+def poi_markdown(report: dict) -> str:
+    """The paper's layout: per method X, rows "> Y" for each method Y after it; a column per task (and Both)."""
+    methods = [m["name"] for m in report["methods"]]
+    if len(methods) < 2:
+        return "Only one method: no probability of improvement to report."
+    keys = _keys(report)
+    lines = _header(["Method", "", *(_label(k) for k in keys)])
+    for i, x in enumerate(methods):
+        for j, y in enumerate(methods[i + 1 :]):
+            cells = [
+                _estimate(report["probability_of_improvement"].get(k, {}).get(f"{x} > {y}"), poi=True) for k in keys
+            ]
+            lines.append(_row([x if j == 0 else "", f"> {y}", *cells]))
+    return "\n".join(lines + ["", "Bold: the interval excludes 0.5."])
+
+
+def _learning_table(report: dict) -> str:
+    keys, total = _keys(report), _keys(report)[-1]
+    header = ["Method", *(f"OG {_label(k)}" for k in keys), f"IQM {_label(total)}", f"Mean {_label(total)}"]
+    lines = _header(header)
+    for m in (m["name"] for m in report["methods"]):
+        cells = [_estimate(report["optimality_gap"].get(k, {}).get(m)) for k in keys]
+        cells += [_estimate(report[name].get(total, {}).get(m)) for name in ("iqm", "mean")]
+        lines.append(_row([m, *cells]))
+    return "\n".join(lines)
+
+
+def _aggregate_table(report: dict) -> str:
+    lines = _header(["Task", "Method", "Optimality gap", "IQM", "Mean"])
+    sample = report["sample_efficiency"]
+    for key in _keys(report):
+        for m in (m["name"] for m in report["methods"]):
+            if m in sample["optimality_gap"].get(key, {}):
+                lines.append(_row([_label(key), m, *(_estimate(sample[n][key][m]) for n in METRICS)]))
+    return "\n".join(lines)
+
+
+def _concept_table(report: dict) -> str:
+    accuracy = report["concept_accuracy"]
+    if not accuracy:
+        return "No cell's eval.json has concept accuracies."
+    lines = _header(["Task", "Method", "Concept class", "Accuracy", "Cells"])
+    for task, by_method in accuracy.items():
+        for method, by_class in by_method.items():
+            for name, e in by_class.items():
+                lines.append(_row([task, method, name, f"{e['mean']:.2f}", str(e["cells"])]))
+    return "\n".join(lines)
+
+
+def _keys(report: dict) -> list[str]:
+    return report["tasks"] + ([BOTH] if len(report["tasks"]) > 1 else [])
+
+
+def _label(key: str) -> str:
+    return "Both" if key == BOTH else key
+
+
+def _estimate(e: dict | None, poi: bool = False) -> str:
+    if e is None:
+        return "—"
+    text = f"{e['point']:.2f} [{e['ci'][0]:.2f}, {e['ci'][1]:.2f}]"
+    return f"**{text}**" if poi and (e["ci"][0] > 0.5 or e["ci"][1] < 0.5) else text
+
+
+def _header(names: list[str]) -> list[str]:
+    return [_row(names), _row(["---"] * len(names))]
+
+
+def _row(cells: list[str]) -> str:
+    return "| " + " | ".join(cells) + " |"
+
+
+def _strata_counts(report: dict) -> str:
+    views = report["strata"]
+    return "; ".join(
+        f"{view.replace('_', ' ')}: " + ", ".join(f"{_label(k)} {v['count']}" for k, v in views[view].items())
+        for view in ("sample_efficiency", "learning_efficiency")
+    )
+
+
+def _learning_fraction_note(report: dict) -> str:
+    fractions = report["strata"]["learning_fraction"]
+    return ", ".join(f"{t} {f}" + ("" if f == 1.0 else " (1.0 not swept: the largest)") for t, f in fractions.items())
+
+
+def _excluded_lines(excluded: list[dict]) -> list[str]:
+    """One line per dropped seed, stratum or method; missing eval.json files counted per task and method."""
+    lines, no_eval = [], {}
+    for e in excluded:
+        if e["view"] == "concept_accuracy":
+            no_eval.setdefault((e["task"], e["method"]), []).append(e["cell"])
+            continue
+        what = ", ".join(f"{k} {e[k]}" for k in ("task", "method", "seed", "stratum") if k in e)
+        lines.append(f"- {e['view'].replace('_', ' ')}: {what}: {e['reason']}")
+    for (task, method), cells in no_eval.items():
+        lines.append(f"- concept accuracy: {task}, {method}: {len(cells)} cell(s) without a readable eval.json")
+    return lines

@@ -1,0 +1,102 @@
+"""The sweep report's figures. Like ``plots``, they consume results only: plain dicts of numbers in, PNG out.
+
+Each figure is rendered to memory and written with ``atomic_write_bytes``, so a reader never sees half a
+PNG when ``conceptact report`` is rerun over an existing report.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless: never needs a display
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from conceptact.atomic import atomic_write_bytes  # noqa: E402
+
+Curves = Mapping[str, Mapping[float, Sequence[float]]]  # {method: {x (fraction or step): values over seeds}}
+
+
+def plot_score_vs_fraction(scores: Curves, task: str, path: Path) -> Path:
+    """Final-step normalised score against data fraction: mean over seeds, band from min to max."""
+    fig, ax = plt.subplots(figsize=(5.0, 3.6))
+    for i, (method, by_fraction) in enumerate(scores.items()):
+        x, values = _sorted(by_fraction)
+        ax.plot(x, [np.mean(v) for v in values], marker="o", color=f"C{i}", label=method)
+        ax.fill_between(x, [min(v) for v in values], [max(v) for v in values], color=f"C{i}", alpha=0.2)
+    ax.set_title(f"{task}: final-step score\n(line: mean over seeds; band: min–max)", fontsize=10)
+    ax.set_xlabel("data fraction")
+    ax.set_ylabel("normalised score")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return _save(fig, path)
+
+
+def plot_learning(score: Curves, val_loss: Curves, task: str, fraction: float, path: Path) -> Path:
+    """Validation loss and evaluation score against step (mean ± std over seeds); no loss panel if none logged."""
+    panels = [(score, "normalised score")]
+    if any(val_loss.values()):
+        panels.insert(0, (val_loss, "validation loss"))
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.0 * len(panels), 3.6), squeeze=False)
+    colors = {method: f"C{i}" for i, method in enumerate(score)}  # one colour per method on both panels
+    for ax, (curves, label) in zip(axes[0], panels):
+        for method, by_step in curves.items():
+            if not by_step:
+                continue
+            x, values = _sorted(by_step)
+            mu, sd = np.array([np.mean(v) for v in values]), np.array([np.std(v) for v in values])
+            ax.plot(x, mu, marker="o", markersize=3, color=colors.get(method), label=method)
+            ax.fill_between(x, mu - sd, mu + sd, color=colors.get(method), alpha=0.2)
+        if label == "normalised score":
+            ax.set_ylim(-0.02, 1.02)
+        ax.set_title(label)
+        ax.set_xlabel("step")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.suptitle(f"{task}, data fraction {fraction:g}: mean ± std over seeds")
+    return _save(fig, path)
+
+
+def plot_interval_estimates(estimates: Mapping[str, Mapping[str, dict]], title: str, path: Path) -> Path:
+    """rliable-style panels, one per metric: a horizontal bar per method spanning its interval, a tick at the point.
+
+    ``estimates`` is ``{metric label: {method: {"point": p, "ci": [low, high]}}}``.
+    """
+    fig, axes = plt.subplots(1, len(estimates), figsize=(3.6 * len(estimates), 1.4 + 0.45 * _rows(estimates)))
+    axes = np.atleast_1d(axes)
+    for ax, (label, by_method) in zip(axes, estimates.items()):
+        for i, e in enumerate(by_method.values()):
+            low, high = e["ci"]
+            ax.barh(i, max(high - low, 1e-3), left=low, height=0.6, color=f"C{i}", alpha=0.75)
+            ax.vlines(e["point"], i - 0.3, i + 0.3, color="k", linewidth=2)
+        ax.set_yticks(range(len(by_method)), list(by_method) if ax is axes[0] else [""] * len(by_method))
+        ax.invert_yaxis()  # first method on top, as listed
+        ax.set_xlim(-0.02, 1.02)  # every metric here lives on normalised scores in [0, 1]
+        ax.set_title(label)
+        ax.grid(axis="x", alpha=0.3)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def _sorted(curve: Mapping[float, Sequence[float]]) -> tuple[list[float], list[Sequence[float]]]:
+    x = sorted(curve)
+    return x, [curve[k] for k in x]
+
+
+def _rows(estimates: Mapping[str, Mapping[str, dict]]) -> int:
+    return max((len(v) for v in estimates.values()), default=1)
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buffer.getvalue())
+    return path

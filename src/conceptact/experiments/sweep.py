@@ -1,0 +1,189 @@
+"""``conceptact sweep``: every cell of a sweep file trained, evaluated and tabled, restartably.
+
+A sweep directory::
+
+    sweep.json          the sweep as resolved when it started (its protocol is kept: see sweep_config)
+    results.parquet     one row per evaluation of each finished cell, one per failed cell (results_table)
+    datasets/<task>/    the demonstrations, collected once (or the paths the sweep file names)
+    runs/<task>/<method>/f<fraction>/s<seed>/   each cell's training run (config, metrics, checkpoints,
+                        evals/step_N.json, eval.json = its last evaluation)
+
+Rerunning the same command skips cells the table holds as finished, resumes a cell that was interrupted
+from its last checkpoint (checkpoints are written at every evaluation, only the newest kept), and retries
+cells recorded as failed.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from conceptact.atomic import atomic_write_bytes
+from conceptact.experiments.results_table import FAILED, OK, ResultsTable
+from conceptact.experiments.sweep_cell import CellJob, CellOutcome
+from conceptact.experiments.sweep_config import GRID_FIELDS, Cell, SweepConfig, protocol
+
+SWEEP_FILE = "sweep.json"
+
+
+@dataclass
+class SweepSummary:
+    cells: int
+    skipped: int  # finished before this invocation
+    finished: int  # finished by this invocation
+    failed: list[tuple[str, str]]  # (cell, error) of this invocation
+    wall_time_s: float
+    trained_time_s: float  # summed wall time of the cells this invocation ran
+
+    @property
+    def cells_per_hour(self) -> float:
+        ran = self.finished + len(self.failed)
+        return 3600.0 * ran / self.wall_time_s if ran and self.wall_time_s > 0 else 0.0
+
+
+def run_sweep(sweep: SweepConfig, out: str | Path, executor, progress: bool = True) -> SweepSummary:
+    start = time.perf_counter()
+    out = Path(out)
+    record_sweep(sweep, out)
+    table = ResultsTable(out / "results.parquet")
+    finished = table.cells(OK)  # reads (and checks) the table before any training starts
+    datasets = {task: _dataset(sweep, task, out, progress) for task in sweep.tasks}
+    cells = sweep.cells()
+    todo = [c for c in cells if c.id not in finished]
+    jobs = [cell_job(sweep, c, datasets[c.task], out) for c in todo]
+    labels = {j.cell: j.labels for j in jobs}
+    failed: list[tuple[str, str]] = []
+    done_now = [0]
+    spent = [0.0]
+    bar = _bar(len(cells), len(cells) - len(todo), progress)
+    print(f"{len(cells)} cells, {len(cells) - len(todo)} already finished; running {len(todo)} ({executor.describe()})")
+
+    def on_done(outcome: CellOutcome) -> None:
+        table.replace_cell(outcome.cell, outcome.table_rows(labels[outcome.cell]))
+        spent[0] += outcome.wall_time_s
+        if outcome.status == FAILED:
+            failed.append((outcome.cell, outcome.error or ""))
+            _write(f"failed {outcome.cell}: {outcome.error}", bar)
+        else:
+            done_now[0] += 1
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(failed=len(failed), last=outcome.cell)
+
+    try:
+        if jobs:
+            executor.run(jobs, on_done)
+    finally:
+        if bar is not None:
+            bar.close()
+    return SweepSummary(
+        cells=len(cells),
+        skipped=len(cells) - len(todo),
+        finished=done_now[0],
+        failed=failed,
+        wall_time_s=time.perf_counter() - start,
+        trained_time_s=spent[0],
+    )
+
+
+def record_sweep(sweep: SweepConfig, out: Path) -> None:
+    """Write ``sweep.json``; a directory started with another protocol is refused, naming what differs."""
+    path = out / SWEEP_FILE
+    current = json.loads(json.dumps(sweep.to_dict()))  # tuples as lists: comparable with the saved JSON
+    if path.is_file():
+        try:
+            saved = json.loads(path.read_text())
+        except json.JSONDecodeError as err:
+            raise ValueError(f"{path}: not valid JSON ({err})") from err
+        now, before = protocol(current), protocol(saved)
+        differ = sorted(k for k in set(now) | set(before) if now.get(k) != before.get(k))
+        if differ:
+            raise ValueError(
+                f"{out} holds a sweep run with other settings ({', '.join(differ)} differ from {path}); "
+                "its results would not be comparable: choose another --out, or restore the sweep file"
+            )
+        current = _union_grid(saved, current)  # a grown grid (more seeds, methods) is the same study
+    atomic_write_bytes(path, json.dumps(current, indent=2).encode())
+
+
+def _union_grid(saved: dict, current: dict) -> dict:
+    merged = dict(current)
+    for name in GRID_FIELDS:
+        keep = list(saved.get(name, []))
+        for item in current[name]:
+            if item not in keep:
+                keep.append(item)
+        merged[name] = keep
+    return merged
+
+
+def run_dir(out: Path, cell: Cell) -> Path:
+    return out / "runs" / cell.id
+
+
+def cell_job(sweep: SweepConfig, cell: Cell, dataset: Path, out: Path) -> CellJob:
+    """The cell's training config: the sweep's protocol, the cell's coordinates, the same train() as the CLI."""
+    from conceptact.training import TrainConfig
+
+    cfg = TrainConfig.from_dict(
+        {
+            **sweep.train,
+            "datasets": [str(dataset)],
+            "method": cell.method.policy,
+            "preset": sweep.preset,
+            "steps": sweep.steps,
+            "batch_size": sweep.batch_size,
+            "seed": cell.seed,
+            "data_fraction": cell.fraction,
+            "holdout": sweep.holdout,
+            "out": str(run_dir(out, cell)),
+            "policy": {**sweep.policy, **cell.method.overrides},
+            "eval_every": sweep.eval_every,
+            "eval": sweep.eval.replace(task=cell.task),
+            "val_every": sweep.train.get("val_every", sweep.eval_every),  # a hold-out loss beside each evaluation
+            "save_every": sweep.train.get("save_every", sweep.eval_every),  # resume from the last evaluation
+            "keep_checkpoints": sweep.train.get("keep_checkpoints", 1),
+            "log_every": sweep.train.get("log_every", min(50, sweep.eval_every)),
+            "progress": False,
+        },
+        where=f"sweep cell {cell.id}",
+    )
+    labels = {
+        "task": cell.task,
+        "method": cell.method.name,
+        "policy": cell.method.policy,
+        "fraction": cell.fraction,
+        "seed": cell.seed,
+    }
+    return CellJob(cell.id, labels, cfg.to_dict())
+
+
+def _dataset(sweep: SweepConfig, task: str, out: Path, progress: bool) -> Path:
+    if task in sweep.data.paths:
+        path = Path(sweep.data.paths[task])
+        if not path.is_dir():
+            raise FileNotFoundError(f"sweep [data.paths] {task} = {str(path)!r}: no dataset there")
+        return path
+    from conceptact.experiments.collection import ensure_demonstrations
+
+    data = sweep.data
+    return ensure_demonstrations(
+        task, out / "datasets" / task, data.episodes_per_config, data.configs, data.seed, progress
+    )
+
+
+def _bar(total: int, initial: int, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="cell", desc="sweep", dynamic_ncols=True)
+
+
+def _write(message: str, bar) -> None:
+    if bar is None:
+        print(message, flush=True)
+    else:
+        bar.write(message)

@@ -1,0 +1,213 @@
+"""A sweep file (TOML): the paper's study as data. Every cell is (task, method, data fraction, seed).
+
+::
+
+    name = "tiny"
+    tasks = ["sorting"]                          # sorting | ordering
+    methods = ["act", "conceptact",              # a policy type, or a named variant of one:
+               {name = "lav-act-generic", policy = "lav-act", overrides = {description_mode = "generic"}}]
+    fractions = [0.5, 1.0]                       # default: the paper's 0.33, 0.5, 0.66, 0.83, 1.0
+    seeds = [42, 123]                            # default: the paper's 42, 123, 456, 100–106
+    preset = "cpu"                               # paper | cpu
+    steps = 60
+    eval_every = 30                              # evaluations at every multiple and at the last step
+    batch_size = 8
+    holdout = 0.2                                # hold-out episodes for the validation loss
+
+    [eval]                                       # EvalConfig: episodes, split, max_steps, rule, …
+    episodes = 2
+
+    [data]                                       # demonstrations per task, collected once into DIR/datasets/
+    episodes_per_config = 1
+    configs = ["cube-red-1", …]                  # optional: a subset of the training configurations
+    [data.paths]                                 # optional: an existing dataset per task instead
+    sorting = "/data/sorting"
+
+    [policy]                                     # policy overrides for every method
+    [train]                                      # other TrainConfig fields (lr_schedule, precision, device, …)
+
+Everything but the grid (tasks, methods, fractions, seeds) is the sweep's *protocol*: a sweep directory
+keeps the protocol it was started with (``sweep.json``), so cells trained under different settings never
+mix in one results table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from conceptact.choices import Method, Preset, TaskName, check_choice, check_fields
+from conceptact.evaluation.config import EvalConfig
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+PAPER_FRACTIONS = (0.33, 0.5, 0.66, 0.83, 1.0)
+PAPER_SEEDS = (42, 123, 456, 100, 101, 102, 103, 104, 105, 106)
+GRID_FIELDS = ("tasks", "methods", "fractions", "seeds")
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    name: str  # the label in results and reports
+    policy: Method  # the policy type it trains
+    overrides: dict[str, Any] = field(default_factory=dict, hash=False)  # policy overrides for this method only
+
+    @classmethod
+    def parse(cls, item: Any, where: str) -> MethodSpec:
+        if isinstance(item, str):
+            item = {"name": item, "policy": item}
+        if not isinstance(item, dict) or "name" not in item:
+            raise ValueError(f"{where}: expected a method name or {{name = ..., policy = ..., overrides = {{...}}}}")
+        unknown = sorted(set(item) - {"name", "policy", "overrides"})
+        if unknown:
+            raise ValueError(f"{where}: unknown key(s) {unknown}; a method has name, policy, overrides")
+        policy = item.get("policy", item["name"])
+        check_choice(f"{where}.policy", policy, Method)
+        return cls(str(item["name"]), policy, dict(item.get("overrides", {})))
+
+
+@dataclass
+class DataSpec:
+    episodes_per_config: int = 2  # scripted demonstrations per training configuration
+    configs: tuple[str, ...] | None = None  # training configurations to collect (None: the whole train split)
+    seed: int = 0  # collection seed
+    paths: dict[str, str] = field(default_factory=dict)  # task → an existing dataset (not collected)
+
+
+@dataclass
+class SweepConfig:
+    name: str = "sweep"
+    tasks: tuple[TaskName, ...] = ("sorting",)
+    methods: tuple[MethodSpec, ...] = (MethodSpec("act", "act"), MethodSpec("conceptact", "conceptact"))
+    fractions: tuple[float, ...] = PAPER_FRACTIONS
+    seeds: tuple[int, ...] = PAPER_SEEDS
+    preset: Preset = "cpu"
+    steps: int = 1000
+    eval_every: int = 250
+    batch_size: int = 8
+    holdout: float = 0.2
+    eval: EvalConfig = field(default_factory=lambda: EvalConfig(episodes=10))
+    data: DataSpec = field(default_factory=DataSpec)
+    policy: dict[str, Any] = field(default_factory=dict)
+    train: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.tasks = tuple(self.tasks)
+        for i, task in enumerate(self.tasks):
+            check_choice(f"sweep tasks[{i}]", task, TaskName)
+        self.methods = tuple(
+            m if isinstance(m, MethodSpec) else MethodSpec.parse(m, f"sweep methods[{i}]")
+            for i, m in enumerate(self.methods)
+        )
+        self.fractions = tuple(float(f) for f in self.fractions)
+        self.seeds = tuple(int(s) for s in self.seeds)
+        check_choice("sweep preset", self.preset, Preset)
+        if isinstance(self.eval, dict):
+            self.eval = EvalConfig.from_dict(self.eval, where="sweep [eval]")
+        if isinstance(self.data, dict):
+            self.data = _data_spec(self.data)
+        for name in GRID_FIELDS:
+            values = getattr(self, name)
+            keys = [m.name for m in values] if name == "methods" else list(values)
+            if not keys:
+                raise ValueError(f"sweep {name}: empty; a sweep needs at least one")
+            if len(set(keys)) != len(keys):
+                raise ValueError(f"sweep {name}: {keys} lists a value twice")
+        bad = [f for f in self.fractions if not 0.0 < f <= 1.0]
+        if bad:
+            raise ValueError(f"sweep fractions: {bad} outside (0, 1]")
+        if len({f"{f:.2f}" for f in self.fractions}) != len(self.fractions):
+            raise ValueError(f"sweep fractions: {list(self.fractions)} are not distinct to two decimals (cell ids)")
+        if self.steps < 1 or self.eval_every < 1 or self.batch_size < 1:
+            raise ValueError("sweep: steps, eval_every and batch_size must be ≥ 1")
+        reserved = {"datasets", "method", "preset", "steps", "seed", "data_fraction", "out", "policy", "eval"}
+        clash = sorted(reserved & set(self.train))
+        if clash:
+            raise ValueError(f"sweep [train]: {clash} are set by the sweep itself (top-level keys or the grid)")
+        missing = [t for t in self.data.paths if t not in self.tasks]
+        if missing:
+            raise ValueError(f"sweep [data.paths]: {missing} are not among the sweep's tasks {list(self.tasks)}")
+
+    # --- the grid --------------------------------------------------------------------------------------
+    def cells(self) -> list[Cell]:
+        """Every cell, seeds innermost: an interrupted sweep has whole (task, method, fraction) groups first."""
+        return [
+            Cell(task, method, fraction, seed)
+            for task in self.tasks
+            for fraction in sorted(self.fractions, reverse=True)
+            for method in self.methods
+            for seed in self.seeds
+        ]
+
+    def to_dict(self) -> dict[str, Any]:
+        out = dataclasses.asdict(self)
+        out["methods"] = [dataclasses.asdict(m) for m in self.methods]
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], where: str = "sweep") -> SweepConfig:
+        check_fields(where, data, cls, "key")
+        try:
+            return cls(**data)
+        except ValueError as err:
+            raise ValueError(f"{where}: {err}") from err
+
+
+def protocol(sweep: dict[str, Any]) -> dict[str, Any]:
+    """Of a sweep's dict: everything that decides how a cell trains and is scored (all but grid and name)."""
+    return {k: v for k, v in sweep.items() if k not in (*GRID_FIELDS, "name")}
+
+
+@dataclass(frozen=True)
+class Cell:
+    task: str
+    method: MethodSpec
+    fraction: float
+    seed: int
+
+    @property
+    def id(self) -> str:
+        return f"{self.task}/{self.method.name}/f{self.fraction:.2f}/s{self.seed}"
+
+
+def _data_spec(data: dict[str, Any]) -> DataSpec:
+    check_fields("sweep [data]", data, DataSpec, "key")
+    spec = DataSpec(**data)
+    if spec.configs is not None:
+        spec.configs = tuple(spec.configs)
+    if spec.episodes_per_config < 1:
+        raise ValueError(f"sweep [data] episodes_per_config={spec.episodes_per_config}: must be ≥ 1")
+    return spec
+
+
+# --- files and shipped sweeps --------------------------------------------------------------------------
+def shipped_sweeps() -> list[str]:
+    return sorted(
+        p.name.removesuffix(".toml")
+        for p in resources.files(__package__).joinpath("sweeps").iterdir()
+        if p.name.endswith(".toml")
+    )
+
+
+def load_sweep(spec: str | Path) -> SweepConfig:
+    """A sweep from a TOML file, or a shipped sweep by name (``tiny``, ``cpu``, ``paper``)."""
+    path = Path(spec)
+    if path.is_file():
+        text, where = path.read_text(), str(path)
+    elif str(spec) in shipped_sweeps():
+        text = resources.files(__package__).joinpath("sweeps", f"{spec}.toml").read_text()
+        where = f"shipped sweep {spec!r}"
+    else:
+        raise FileNotFoundError(f"{spec}: no such sweep file, and not a shipped sweep ({', '.join(shipped_sweeps())})")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{where}: not valid TOML ({err})") from err
+    return SweepConfig.from_dict(data, where=where)

@@ -1,0 +1,234 @@
+"""conceptact report on synthetic sweep directories: hand-computed statistics, exclusions, files and the CLI."""
+
+import itertools
+import json
+
+import pytest
+
+from conceptact.cli.main import main
+from conceptact.experiments.report import write_report
+from conceptact.experiments.results_table import ResultsTable
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+MAX_SCORE = {"sorting": 3, "ordering": 6}
+
+
+def cell_id(task, method, fraction, seed):
+    return f"{task}/{method}/f{fraction:.2f}/s{seed}"
+
+
+def make_sweep(
+    root,
+    score,
+    tasks=("sorting", "ordering"),
+    methods=(("conceptact", "conceptact"), ("act", "act")),
+    fractions=(0.5, 1.0),
+    seeds=(0, 1, 2),
+    steps=(100, 200),
+    skip=(),  # (cell, step) evaluations left out
+    failed=(),  # cells that raised
+    val_loss=True,
+    config=True,
+):
+    table = ResultsTable(root)
+    for task, (method, policy), fraction, seed in itertools.product(tasks, methods, fractions, seeds):
+        cell = cell_id(task, method, fraction, seed)
+        base = {"task": task, "method": method, "policy": policy, "fraction": fraction, "seed": seed}
+        if cell in failed:
+            table.replace_cell(cell, [{**base, "status": "failed", "error": "RuntimeError: boom"}])
+            continue
+        rows = [
+            {
+                **base,
+                "status": "ok",
+                "step": step,
+                "max_score": MAX_SCORE[task],
+                "normalized_score": score(task, method, fraction, seed, step),
+                "val_loss": 1.0 / step if val_loss else None,
+            }
+            for step in steps
+            if (cell, step) not in skip
+        ]
+        table.replace_cell(cell, rows)
+    if config:
+        methods_json = [{"name": m, "policy": p} for m, p in methods]
+        (root / "sweep.json").write_text(json.dumps({"tasks": list(tasks), "methods": methods_json}))
+    return root
+
+
+def write_eval(root, cell, accuracy):
+    path = root / "runs" / cell / "eval.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"task": cell.split("/")[0], "concept_accuracy": accuracy, "episodes": []}))
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    """Two tasks; ConceptACT beats ACT in every stratum; one seed misses a step, one cell failed."""
+    root = tmp_path_factory.mktemp("sweep")
+    make_sweep(
+        root,
+        lambda task, method, fraction, seed, step: (0.8 if method == "conceptact" else 0.2) + 0.01 * seed,
+        skip={(cell_id("sorting", "act", 0.5, 2), 200)},
+        failed={cell_id("ordering", "conceptact", 0.5, 1)},
+    )
+    for method, fraction, seed in itertools.product(("conceptact", "act"), (0.5, 1.0), (0, 1, 2)):
+        accuracy = {"color": 1.0 if seed == 0 else 0.5, "shape": 0.25} if method == "conceptact" else {}
+        write_eval(root, cell_id("sorting", method, fraction, seed), accuracy)
+    return root, write_report(root, reps=200)
+
+
+def test_probability_of_improvement_is_one_when_a_method_always_wins(sweep):
+    _, report = sweep
+    for key in ("sorting", "ordering", "both"):
+        assert report["probability_of_improvement"][key] == {"conceptact > act": {"point": 1.0, "ci": [1.0, 1.0]}}
+
+
+def test_optimality_gap_is_one_minus_the_mean_for_scores_up_to_one(sweep):
+    _, report = sweep
+    # learning efficiency: fraction 1.0, every seed complete: mean of 0.80, 0.81, 0.82
+    assert report["optimality_gap"]["sorting"]["conceptact"]["point"] == pytest.approx(0.19)
+    assert report["optimality_gap"]["both"]["act"]["point"] == pytest.approx(0.79)
+    for view in (report, report["sample_efficiency"]):
+        for key, by_method in view["optimality_gap"].items():
+            for method, e in by_method.items():
+                assert e["point"] == pytest.approx(1 - view["mean"][key][method]["point"])
+
+
+def test_strata_are_fractions_times_steps_and_both_concatenates(sweep):
+    _, report = sweep
+    sample, learning = report["strata"]["sample_efficiency"], report["strata"]["learning_efficiency"]
+    assert {k: v["count"] for k, v in sample.items()} == {"sorting": 4, "ordering": 4, "both": 8}
+    assert {k: v["count"] for k, v in learning.items()} == {"sorting": 2, "ordering": 2, "both": 4}
+    assert {s["fraction"] for s in learning["sorting"]["strata"]} == {1.0}
+    assert report["strata"]["learning_fraction"] == {"sorting": 1.0, "ordering": 1.0}
+
+
+def test_a_seed_missing_a_stratum_or_with_a_failed_cell_is_dropped_and_listed(sweep):
+    _, report = sweep
+    sample = report["strata"]["sample_efficiency"]
+    assert sample["sorting"]["seeds"] == {"conceptact": [0, 1, 2], "act": [0, 1]}
+    assert sample["ordering"]["seeds"] == {"conceptact": [0, 2], "act": [0, 1, 2]}
+    assert sample["both"]["seeds"] == {"conceptact": [0, 2], "act": [0, 1]}
+    # fraction 1.0 alone: nothing is missing
+    assert report["strata"]["learning_efficiency"]["sorting"]["seeds"]["act"] == [0, 1, 2]
+    dropped = {(e["view"], e["task"], e["method"], e.get("seed")): e["reason"] for e in report["excluded"]}
+    assert "has no ok evaluation at step(s) [200]" in dropped[("sample_efficiency", "sorting", "act", 2)]
+    assert "ordering/conceptact/f0.50/s1 failed" in dropped[("sample_efficiency", "ordering", "conceptact", 1)]
+    assert ("sample_efficiency", "both", "conceptact", 1) in dropped
+    assert not any(e["view"] == "learning_efficiency" for e in report["excluded"])
+    assert report["failed_cells"] == [{"cell": "ordering/conceptact/f0.50/s1", "error": "RuntimeError: boom"}]
+    assert report["cells"] == {"finished": 23, "failed": 1, "seeds": [0, 1, 2]}
+
+
+def test_concept_accuracy_averages_cells_and_names_missing_eval_files(sweep):
+    _, report = sweep
+    by_class = report["concept_accuracy"]["sorting"]["conceptact"]
+    assert by_class["color"] == {"mean": pytest.approx(4 / 6), "cells": 6}  # seed 0 of both fractions is right
+    assert by_class["shape"] == {"mean": 0.25, "cells": 6}
+    assert "act" not in report["concept_accuracy"]["sorting"]  # plain ACT: empty concept_accuracy
+    assert "ordering" not in report["concept_accuracy"]
+    missing = [e["cell"] for e in report["excluded"] if e["view"] == "concept_accuracy"]
+    assert "ordering/act/f1.00/s0" in missing and len(missing) == 11  # 12 ordering cells, one failed
+
+
+def test_report_files_are_written(sweep):
+    root, report = sweep
+    out = root / "report"
+    names = {f"{p}_{t}.png" for p in ("score_vs_fraction", "learning") for t in ("sorting", "ordering")}
+    assert set(report["plots"]) == names | {"interval_estimates.png"}
+    for name in report["plots"]:
+        assert (out / name).read_bytes().startswith(PNG_MAGIC)
+    assert json.loads((out / "report.json").read_text()) == json.loads(json.dumps(report))
+    assert set(report) >= {"probability_of_improvement", "optimality_gap", "iqm", "mean", "sample_efficiency"}
+    assert set(report) >= {"concept_accuracy", "strata", "excluded", "failed_cells", "settings"}
+    assert report["settings"] == {"reps": 200, "confidence": 0.95, "seed": 0}
+    md = (out / "report.md").read_text()
+    assert "| conceptact | > act | **1.00 [1.00, 1.00]** | **1.00 [1.00, 1.00]** | **1.00 [1.00, 1.00]** |" in md
+    assert "OG Both" in md and "(task, data fraction, evaluation step)" in md
+    assert "ordering/conceptact/f0.50/s1" in md
+
+
+def test_equal_methods_give_one_half_no_both_with_one_task_and_a_failed_method_is_left_out(tmp_path):
+    make_sweep(
+        tmp_path,
+        lambda task, method, fraction, seed, step: fraction / 10 + step / 1000,  # same for every seed
+        tasks=("sorting",),
+        methods=(("a", "conceptact"), ("b", "act"), ("c", "lav-act")),
+        failed={cell_id("sorting", "c", f, s) for f in (0.5, 1.0) for s in (0, 1, 2)},
+    )
+    report = write_report(tmp_path, reps=200)
+    poi = report["probability_of_improvement"]
+    assert poi == {"sorting": {"a > b": {"point": 0.5, "ci": pytest.approx([0.5, 0.5])}}}
+    left_out = {"view": "sample_efficiency", "task": "sorting", "method": "c", "reason": "no ok evaluation"}
+    assert left_out in report["excluded"] and len(report["failed_cells"]) == 6
+    assert "both" not in report["optimality_gap"] and "both" not in report["strata"]["sample_efficiency"]
+    md = (tmp_path / "report" / "report.md").read_text()
+    poi_section = md.split("## Probability of improvement")[1].split("## Optimality gap")[0]
+    assert "| a | > b | 0.50 [0.50, 0.50] |" in poi_section
+    assert "**" not in poi_section and "Both" not in poi_section
+
+
+def test_one_task_one_method_one_seed_without_config_or_val_loss(tmp_path):
+    make_sweep(
+        tmp_path,
+        lambda *_: 0.5,
+        tasks=("ordering",),
+        methods=(("act", "act"),),
+        fractions=(0.25, 0.5),
+        seeds=(3,),
+        val_loss=False,
+        config=False,
+    )
+    report = write_report(tmp_path, reps=200)
+    assert report["methods"] == [{"name": "act", "policy": "act"}]
+    assert report["probability_of_improvement"] == {"ordering": {}}
+    assert report["optimality_gap"]["ordering"]["act"] == {"point": 0.5, "ci": [0.5, 0.5]}
+    assert report["strata"]["learning_fraction"] == {"ordering": 0.5}
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "Only one method" in md and "1.0 not swept" in md
+    assert (tmp_path / "report" / "learning_ordering.png").read_bytes().startswith(PNG_MAGIC)
+
+
+def test_order_without_sweep_json_is_first_appearance(tmp_path):
+    make_sweep(
+        tmp_path, lambda *_: 0.5, tasks=("ordering", "sorting"), methods=(("b", "act"), ("a", "act")), seeds=(0,)
+    )
+    (tmp_path / "sweep.json").unlink()
+    report = write_report(tmp_path, reps=10)
+    assert report["tasks"] == ["ordering", "sorting"]
+    assert list(report["probability_of_improvement"]["both"]) == ["b > a"]
+
+
+def test_nothing_finished_is_a_clear_error(tmp_path):
+    cell = cell_id("sorting", "act", 1.0, 0)
+    row = {"task": "sorting", "method": "act", "policy": "act", "fraction": 1.0, "seed": 0, "status": "failed"}
+    ResultsTable(tmp_path).replace_cell(cell, [{**row, "error": "boom"}])
+    with pytest.raises(ValueError, match=r"results\.parquet: nothing has finished"):
+        write_report(tmp_path, reps=10)
+    with pytest.raises(FileNotFoundError, match="results.parquet"):
+        write_report(tmp_path / "absent")
+
+
+def test_cli_prints_json_and_the_table(tmp_path, capsys):
+    make_sweep(
+        tmp_path,
+        lambda t, method, *_: 0.9 if method == "a" else 0.1,
+        tasks=("sorting",),
+        methods=(("a", "act"), ("b", "act")),
+    )
+    assert main(["report", str(tmp_path), "--json", "--reps", "200"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["probability_of_improvement"]["sorting"]["a > b"]["point"] == 1.0
+    assert main(["report", str(tmp_path), "--reps", "50"]) == 0
+    out = capsys.readouterr().out
+    assert "report.md" in out and "| a | > b | **1.00 [1.00, 1.00]** |" in out
+
+
+def test_cli_errors_name_the_results_file(tmp_path, capsys):
+    assert main(["report", str(tmp_path)]) == 2  # empty directory
+    assert "results.parquet" in capsys.readouterr().err
+    (tmp_path / "results.parquet").write_bytes(b"not a parquet file")
+    assert main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "results.parquet" in err and err.count("\n") == 1

@@ -1,0 +1,235 @@
+"""`conceptact sweep`: cells, the results table, restarts, failures, executors, shipped sweeps."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conceptact.cli.main import main
+from conceptact.experiments.executors import LocalExecutor, RayExecutor
+from conceptact.experiments.results_table import FAILED, OK, ResultsTable
+from conceptact.experiments.sweep import cell_job, run_sweep
+from conceptact.experiments.sweep_config import PAPER_FRACTIONS, PAPER_SEEDS, SweepConfig, load_sweep, shipped_sweeps
+from conceptact.testing import TINY_POLICY
+from conceptact.training import train
+
+MICRO_POLICY = {**TINY_POLICY, "chunk_size": 4, "n_action_steps": 4}
+
+
+@pytest.fixture(scope="module")
+def sorting_data(tmp_path_factory) -> Path:
+    from conceptact.sim.collect import collect_demonstrations
+
+    path = tmp_path_factory.mktemp("sweep") / "sorting"
+    collect_demonstrations(
+        "sorting", path, configs=["cube-green-1", "cylinder-blue-2"], video_codec="h264", progress=False
+    )
+    return path
+
+
+def micro(sorting_data, **changes) -> SweepConfig:
+    values = dict(
+        name="micro",
+        tasks=["sorting"],
+        methods=["act", "conceptact"],
+        fractions=[1.0],
+        seeds=[1],
+        steps=2,
+        eval_every=1,
+        batch_size=2,
+        holdout=0.0,
+        eval={"episodes": 1, "max_steps": 3},
+        data={"paths": {"sorting": str(sorting_data)}},
+        policy=dict(MICRO_POLICY),
+    )
+    values.update(changes)
+    return SweepConfig.from_dict(values)
+
+
+def _mtimes(run: Path) -> dict[str, int]:
+    return {str(p.relative_to(run)): p.stat().st_mtime_ns for p in run.rglob("*") if p.is_file()}
+
+
+def test_sweep_tables_every_evaluation_skips_finished_and_records_failures(tmp_path, sorting_data):
+    methods = ["act", "conceptact", {"name": "broken", "policy": "act", "overrides": {"chunk_size": 0}}]
+    sweep = micro(sorting_data, methods=methods)
+    out = tmp_path / "sweep"
+    summary = run_sweep(sweep, out, LocalExecutor(1), progress=False)
+    assert (summary.cells, summary.finished, summary.skipped) == (3, 2, 0)
+    assert [c for c, _ in summary.failed] == ["sorting/broken/f1.00/s1"]
+    rows = ResultsTable(out).rows()
+    ok = [r for r in rows if r["status"] == OK]
+    assert sorted((r["method"], r["step"]) for r in ok) == [
+        ("act", 1),
+        ("act", 2),
+        ("conceptact", 1),
+        ("conceptact", 2),
+    ]
+    for r in ok:
+        assert len(r["scores"]) == 1 and r["max_score"] == 3 and 0.0 <= r["normalized_score"] <= 1.0
+        assert r["normalized_score"] == r["scores"][0] / 3 and r["train_time_s"] > 0 and r["seed"] == 1
+        assert (r["concept_accuracy"] is None) == (r["policy"] == "act")  # only concept methods predict concepts
+    (bad,) = [r for r in rows if r["status"] == FAILED]
+    assert "chunk_size" in bad["error"] and bad["scores"] is None
+    cell_run = out / "runs" / "sorting" / "act" / "f1.00" / "s1"
+    assert json.loads((cell_run / "eval.json").read_text())["settings"]["max_steps"] == 3
+    assert [p.name for p in (cell_run / "checkpoints").iterdir() if p.name.isdigit()] == ["0000002"]  # newest only
+    before = _mtimes(cell_run)
+
+    again = run_sweep(sweep, out, LocalExecutor(1), progress=False)  # finished cells skipped, the failed retried
+    assert (again.skipped, again.finished, len(again.failed)) == (2, 0, 1)
+    assert _mtimes(cell_run) == before  # nothing retrained or rewritten
+    rows = ResultsTable(out).rows()
+    assert len(rows) == 5 and sum(r["status"] == FAILED for r in rows) == 1  # the failure replaced, not added
+
+
+def test_interrupted_cell_resumes_from_its_checkpoint(tmp_path, sorting_data):
+    sweep = micro(sorting_data, methods=["conceptact"], steps=3)
+    out = tmp_path / "sweep"
+    (cell,) = sweep.cells()
+    job = cell_job(sweep, cell, sorting_data, out)
+    from conceptact.training import TrainConfig
+
+    # What a kill after step 2's checkpoint leaves: a run at step 2 of 3, with its evaluations so far.
+    partial = TrainConfig.from_dict({**job.train, "steps": 2})
+    train(partial)
+    run = Path(job.train["out"])
+    first = (run / "evals" / "step_0000001.json").stat().st_mtime_ns
+    summary = run_sweep(sweep, out, LocalExecutor(1), progress=False)
+    assert summary.finished == 1 and not summary.failed
+    assert [r["step"] for r in ResultsTable(out).rows()] == [1, 2, 3]
+    assert (run / "evals" / "step_0000001.json").stat().st_mtime_ns == first  # resumed, not retrained
+    train_steps = [r["step"] for r in map(json.loads, (run / "metrics.jsonl").read_text().splitlines())]
+    assert train_steps.count(1) == train_steps.count(3) >= 1
+
+
+def test_a_directory_keeps_its_protocol_but_the_grid_may_grow(tmp_path, sorting_data):
+    out = tmp_path / "sweep"
+    run_sweep(micro(sorting_data, methods=["act"]), out, LocalExecutor(1), progress=False)
+    with pytest.raises(ValueError, match=r"other settings \(steps differ"):
+        run_sweep(micro(sorting_data, methods=["act"], steps=3), out, LocalExecutor(1), progress=False)
+    grown = run_sweep(micro(sorting_data, methods=["act"], seeds=[1, 2]), out, LocalExecutor(1), progress=False)
+    assert (grown.skipped, grown.finished) == (1, 1)
+    assert json.loads((out / "sweep.json").read_text())["seeds"] == [1, 2]
+
+
+def test_corrupt_table_is_a_clear_error_before_any_training(tmp_path, sorting_data, capsys):
+    out = tmp_path / "sweep"
+    out.mkdir()
+    (out / "results.parquet").write_bytes(b"PAR1 not really")
+    sweep_file = tmp_path / "micro.toml"
+    sweep_file.write_text(
+        'tasks = ["sorting"]\nmethods = ["act"]\nfractions = [1.0]\nseeds = [1]\nsteps = 1\neval_every = 1\n'
+        f'[data.paths]\nsorting = "{sorting_data}"\n'
+    )
+    assert main(["sweep", str(sweep_file), "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "results.parquet: not a readable parquet file" in err and "rerun the sweep" in err
+    assert not (out / "runs").exists()
+
+
+def test_partial_table_names_missing_columns(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    pq.write_table(pa.table({"cell": ["a"], "status": ["ok"]}), tmp_path / "results.parquet")
+    with pytest.raises(ValueError, match=r"results.parquet: missing column\(s\) \['task', 'method'"):
+        ResultsTable(tmp_path).read()
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"tasks": ["sortin"]}, r"sweep tasks\[0\]='sortin': expected one of \['sorting', 'ordering'\]"),
+        ({"methods": ["actt"]}, r"sweep methods\[0\].policy='actt'"),
+        ({"fractions": [0.5, 1.5]}, r"fractions: \[1.5\] outside \(0, 1\]"),
+        ({"seeds": [1, 1]}, r"seeds: \[1, 1\] lists a value twice"),
+        ({"eval": {"episodse": 2}}, r"unknown evaluation field\(s\) \['episodse'\]"),
+        ({"train": {"seed": 3}}, r"\['seed'\] are set by the sweep itself"),
+        ({"stepz": 3}, r"unknown key\(s\) \['stepz'\]"),
+    ],
+)
+def test_sweep_file_errors_name_the_key(sorting_data, changes, message):
+    with pytest.raises(ValueError, match=message):
+        micro(sorting_data, **changes)
+
+
+def test_shipped_sweeps():
+    assert shipped_sweeps() == ["cpu", "paper", "tiny"]
+    paper = load_sweep("paper")
+    assert paper.fractions == PAPER_FRACTIONS and paper.seeds == PAPER_SEEDS and paper.preset == "paper"
+    assert paper.tasks == ("sorting", "ordering") and len(paper.cells()) == 2 * 5 * 5 * 10
+    generic = next(m for m in paper.methods if m.name == "lav-act-generic")
+    assert generic.policy == "lav-act" and generic.overrides == {"description_mode": "generic"}
+    assert len(load_sweep("tiny").cells()) == 12 and load_sweep("cpu").preset == "cpu"
+    with pytest.raises(FileNotFoundError, match="not a shipped sweep \\(cpu, paper, tiny\\)"):
+        load_sweep("huge")
+
+
+def test_two_local_workers(tmp_path, sorting_data):
+    summary = run_sweep(micro(sorting_data, seeds=[1, 2]), tmp_path / "sweep", LocalExecutor(2), progress=False)
+    assert summary.finished == 4 and not summary.failed
+    assert len(ResultsTable(tmp_path / "sweep").rows()) == 8
+
+
+@pytest.mark.slow
+def test_ray_executor_on_a_local_ray_instance(tmp_path, sorting_data, monkeypatch):
+    # A throwaway single-node instance: no token (Ray ≥ 2.5x defaults to token auth), no usage reporting.
+    # Set before Ray is imported: it reads them once.
+    monkeypatch.setenv("RAY_AUTH_MODE", "disabled")
+    monkeypatch.setenv("RAY_USAGE_STATS_ENABLED", "0")
+    pytest.importorskip("ray")
+    ray_bin = Path(sys.executable).with_name("ray")
+    port = 26379 + os.getpid() % 1000  # outside the worker ports Ray takes (10002–19999)
+    env = dict(os.environ)
+    start = [str(ray_bin), "start", "--head", f"--port={port}", "--num-cpus=2", "--include-dashboard=false"]
+    subprocess.run(start, check=True, capture_output=True, env=env, timeout=120)
+    try:
+        executor = RayExecutor(address=f"127.0.0.1:{port}", cpus_per_cell=1)
+        summary = run_sweep(micro(sorting_data), tmp_path / "sweep", executor, progress=False)
+        assert summary.finished == 2 and not summary.failed
+        assert {r["method"] for r in ResultsTable(tmp_path / "sweep").rows()} == {"act", "conceptact"}
+    finally:
+        subprocess.run([str(ray_bin), "stop", "--force"], capture_output=True, env=env, timeout=120)
+
+
+@pytest.mark.slow
+def test_tiny_sweep_killed_and_rerun_then_reported(tmp_path):
+    """The shipped `tiny` sweep end to end: killed once a cell is tabled, rerun, nothing finished retrained."""
+    out = tmp_path / "tiny"
+    cmd = [sys.executable, "-m", "conceptact.cli.main", "sweep", "tiny", "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    table = ResultsTable(out)
+    try:
+        deadline = time.monotonic() + 600
+        while not (table.exists() and table.cells(OK)):
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "no cell finished in 10 minutes"
+            time.sleep(0.5)
+        time.sleep(3.0)  # into the next cell
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    finished = table.cells(OK)
+    assert 1 <= len(finished) < 12
+    runs = {c: _mtimes(out / "runs" / c) for c in finished}
+    assert main(["sweep", "tiny", "--out", str(out), "--no-progress"]) == 0
+    assert all(_mtimes(out / "runs" / c) == before for c, before in runs.items())  # not retrained
+    rows = table.rows()
+    assert len(table.cells(OK)) == 12 and all(r["status"] == OK for r in rows)
+    assert sorted({r["step"] for r in rows}) == [30, 60] and len(rows) == 24
+
+    assert main(["report", str(out), "--reps", "200"]) == 0
+    report = json.loads((out / "report" / "report.json").read_text())
+    assert set(report["probability_of_improvement"]["sorting"]) == {
+        "conceptact > conceptact-heads",
+        "conceptact > act",
+        "conceptact-heads > act",
+    }
+    for name in ("report.md", "score_vs_fraction_sorting.png", "learning_sorting.png", "interval_estimates.png"):
+        assert (out / "report" / name).stat().st_size > 0
