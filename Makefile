@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test lint venv clean lerobot-venv bench-vs-lerobot
+.PHONY: demo test lint venv clean lerobot-venv bench-vs-lerobot test-lerobot-plugin
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -19,18 +19,20 @@ demo: $(STAMP)
 	$(BIN)/conceptact demo
 
 test: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
-	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks plugins
+	$(BIN)/ruff format --check src tests benchmarks plugins
 	$(BIN)/python -m pytest -q
+	$(MAKE) test-lerobot-plugin
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
-	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks plugins
+	$(BIN)/ruff format --check src tests benchmarks plugins
 
 # LeRobot, for the speed comparison only (benchmarks/bench_vs_lerobot.py): its own Python 3.12 venv, never a
 # dependency of the package. It pulls its own torch (< 2.12) from the package registry: a few minutes.
 LEROBOT_VERSION ?= 0.4.4
-LEROBOT_PYTHON ?= python3.12
+# pyenv's python3.12 shim fails unless 3.12 is selected; take the installed 3.12 interpreter directly.
+LEROBOT_PYTHON ?= $(firstword $(wildcard $(HOME)/.pyenv/versions/3.12*/bin/python3.12) python3.12)
 LEROBOT_VENV := .venv-lerobot-$(LEROBOT_VERSION)
 
 $(LEROBOT_VENV)/.installed:
@@ -39,6 +41,21 @@ $(LEROBOT_VENV)/.installed:
 	touch $@
 
 lerobot-venv: $(LEROBOT_VENV)/.installed
+
+# The LeRobot plugin (plugins/lerobot_policy_conceptact) inside the LeRobot a new user gets (0.6.1: Python 3.12,
+# its own torch), with this package and the plugin installed editable; tests/lerobot_plugin runs there.
+PLUGIN_LEROBOT ?= 0.6.1
+PLUGIN_VENV := .venv-lerobot-$(PLUGIN_LEROBOT)
+PLUGIN_STAMP := $(PLUGIN_VENV)/.plugin-installed
+
+$(PLUGIN_STAMP): pyproject.toml plugins/lerobot_policy_conceptact/pyproject.toml
+	test -x $(PLUGIN_VENV)/bin/python || $(LEROBOT_PYTHON) -m venv $(PLUGIN_VENV)
+	$(PLUGIN_VENV)/bin/python -m pip install --quiet 'lerobot[dataset,training]==$(PLUGIN_LEROBOT)' 'pytest>=8,<10' \
+		-e . -e plugins/lerobot_policy_conceptact
+	touch $@
+
+test-lerobot-plugin: $(PLUGIN_STAMP)
+	$(PLUGIN_VENV)/bin/python -m pytest -q -p no:cacheprovider tests/lerobot_plugin
 
 bench-vs-lerobot: $(STAMP) $(LEROBOT_VENV)/.installed
 	$(BIN)/python benchmarks/bench_vs_lerobot.py --lerobot-python $(LEROBOT_VENV)/bin/python --rounds 8 --steps 3 --calls 15

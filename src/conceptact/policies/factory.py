@@ -55,7 +55,13 @@ def make_policy(config: ACTConfig, stats: Mapping[str, Mapping] | None = None) -
 
 
 def load_policy(directory: str | Path, map_location: str = "cpu") -> ACTPolicy:
-    """Load a checkpoint of any registered type (dispatching on config.json's ``type``)."""
+    """Load a checkpoint of any registered type (dispatching on config.json's ``type``), ours or one that
+    ``lerobot-train`` wrote with the ``lerobot_policy_conceptact`` plugin.
+    """
+    from conceptact.policies.lerobot_checkpoint import is_lerobot_checkpoint, load_lerobot_checkpoint
+
+    if is_lerobot_checkpoint(directory):
+        return load_lerobot_checkpoint(directory, map_location=map_location)
     kind = read_config(directory)["type"]
     if kind not in POLICIES:
         raise CheckpointError(

@@ -90,9 +90,14 @@ def load_training_state(path: Path) -> dict:
 
 def resolve_policy_dir(path: str | Path) -> Path:
     """A policy directory from what a user is likely to pass: the policy itself, a training checkpoint
-    (``…/checkpoints/0001000``) or a run directory (its last checkpoint).
+    (``…/checkpoints/0001000``) or a run directory (its last checkpoint), ours or ``lerobot-train``'s.
     """
+    from conceptact.policies.lerobot_checkpoint import resolve_lerobot_dir
+
     path = Path(path)
+    lerobot = resolve_lerobot_dir(path)
+    if lerobot is not None:
+        return lerobot
     if (path / "config.json").is_file() and (path / "model.safetensors").exists():
         return path
     if (path / POLICY_DIR).is_dir():

@@ -1,0 +1,207 @@
+"""The LeRobot plugin, inside LeRobot (its own venv: `make test-lerobot-plugin`; skipped elsewhere)."""
+
+import importlib.metadata
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+lerobot = pytest.importorskip("lerobot", reason="the plugin tests run in the LeRobot venv (make test-lerobot-plugin)")
+
+import torch  # noqa: E402
+from lerobot.utils.import_utils import register_third_party_plugins  # noqa: E402
+
+register_third_party_plugins()  # what every lerobot-* command does first: imports lerobot_policy_conceptact
+
+TINY = {"dim_model": 32, "n_heads": 2, "dim_feedforward": 64, "chunk_size": 4, "n_action_steps": 1}
+TRAIN = Path(sys.executable).with_name("lerobot-train")
+AUTHORS = "Grasping Color: {color} Shape: {shape} Location: {location} Dropoff: {target}"
+
+
+def lerobot_train(dataset: Path, out: Path, steps: int, policy_type: str = "conceptact", **overrides) -> list[dict]:
+    """Run lerobot-train as a user would; the logged metrics of every log step."""
+    cmd = [
+        str(TRAIN),
+        "--dataset.repo_id=local/test",
+        f"--dataset.root={dataset}",
+        f"--policy.type={policy_type}",
+        "--policy.preset=cpu",
+        f"--policy.overrides={json.dumps({**TINY, **overrides})}",
+        "--policy.push_to_hub=false",
+        "--policy.device=cpu",
+        f"--steps={steps}",
+        "--batch_size=4",
+        f"--output_dir={out}",
+        f"--save_freq={steps}",
+        "--log_freq=4",
+        "--wandb.enable=false",
+        "--num_workers=0",
+        "--seed=0",
+    ]
+    env = {**os.environ, "OMP_NUM_THREADS": "2", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    run = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    logs = re.findall(r"step:(\d+) .*?loss:([\d.]+).*?concept_loss:([\d.]+)", run.stdout + run.stderr)
+    return [{"step": int(s), "loss": float(loss), "concept_loss": float(c)} for s, loss, c in logs]
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    from conceptact.sim.collect import collect_demonstrations
+
+    path = tmp_path_factory.mktemp("plugin") / "sorting"
+    configs = ["cube-green-1", "cylinder-blue-2", "rectangle-red-3"]
+    collect_demonstrations("sorting", path, configs=configs, video_codec="h264", progress=False)
+    return path
+
+
+@pytest.fixture(scope="module")
+def trained(dataset, tmp_path_factory) -> tuple[Path, list[dict]]:
+    out = tmp_path_factory.mktemp("plugin") / "out"
+    logs = lerobot_train(dataset, out, steps=32, concept_weight=1.0, lr=1e-3, lr_backbone=1e-3)
+    return out, logs
+
+
+def test_installed_name_keeps_underscores_and_types_register():
+    names = {d.metadata["Name"] for d in importlib.metadata.distributions()}
+    assert "lerobot_policy_conceptact" in names  # what LeRobot's plugin discovery matches on
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import get_policy_class
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    register_third_party_plugins()
+    assert {"conceptact", "conceptact_heads", "lav_act"} <= set(PreTrainedConfig.get_known_choices())
+    assert get_policy_class("conceptact_heads").__name__ == "ConceptACTHeadsPolicy"
+
+
+def test_lerobot_train_learns_the_concepts(trained):
+    _, logs = trained
+    assert [r["step"] for r in logs] == [4, 8, 12, 16, 20, 24, 28, 32]
+    assert all(r["concept_loss"] > 0 for r in logs)
+    first, last = logs[0]["concept_loss"] + logs[1]["concept_loss"], logs[-2]["concept_loss"] + logs[-1]["concept_loss"]
+    assert last < first - 0.1  # two log steps each (batches of 4 are noisy); ln 3 + ln 4 + ln 5 + ln 2 at chance
+
+
+def test_saved_output_loads_and_acts_through_lerobots_processors_as_conceptact_does(trained):
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+    from conceptact.policies import load_policy
+    from conceptact.sim import make_env
+    from conceptact.training.checkpoint import resolve_policy_dir
+
+    out, _ = trained
+    directory = out / "checkpoints" / "last" / "pretrained_model"
+    policy = get_policy_class("conceptact").from_pretrained(directory)
+    pre, post = make_pre_post_processors(policy.config, pretrained_path=str(directory))
+    ours = load_policy(resolve_policy_dir(out))  # the same checkpoint, loaded without LeRobot
+    env = make_env("sorting", image_size=(96, 128))
+    try:
+        obs, _ = env.reset(seed=0, options={"config": "cube-red-1"})
+    finally:
+        env.close()
+    frame = {"observation.state": torch.from_numpy(obs["observation.state"]).float()}
+    for key in ("observation.images.scene", "observation.images.wrist"):
+        frame[key] = torch.from_numpy(np.ascontiguousarray(obs[key])).permute(2, 0, 1).float() / 255.0
+    policy.reset()
+    action = post(policy.select_action(pre(dict(frame))))
+    ours.reset()
+    expected = ours.select_action(obs)
+    assert action.shape == (1, 6)
+    torch.testing.assert_close(action[0], expected, rtol=1e-4, atol=1e-4)
+
+
+def test_conceptact_eval_scores_the_lerobot_output(trained, tmp_path):
+    out, _ = trained
+    report = tmp_path / "eval.json"
+    cmd = [sys.executable, "-m", "conceptact.cli.main", "eval", "--checkpoint", str(out), "--task", "sorting"]
+    run = subprocess.run(
+        [*cmd, "--episodes", "1", "--max-steps", "5", "--out", str(report), "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stderr
+    result = json.loads(report.read_text())
+    assert result["n_episodes"] == 1 and set(result["concept_accuracy"]) == {"shape", "color", "location", "target"}
+
+
+def test_a_lerobot_recorded_dataset_trains_through_the_task_string_fallback(dataset, tmp_path):
+    """Frames rewritten by LeRobot's own writer, task strings in the authors' format, no concepts.json."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset as LeRobotWriter
+
+    from conceptact.data import LeRobotDataset
+
+    ours = LeRobotDataset(dataset)
+    features = {
+        k: {kk: v for kk, v in f.items() if kk in ("dtype", "shape", "names")}
+        for k, f in ours.features.items()
+        if k.startswith("observation.") or k == "action"
+    }
+    root = tmp_path / "recorded"
+    writer = LeRobotWriter.create("local/recorded", fps=ours.fps, features=features, root=root, use_videos=True)
+    for ep in range(ours.num_episodes):
+        task = AUTHORS.format(**ours.concepts.get(ep))  # "Grasping Color: green Shape: cube Location: 1 …"
+        numeric = ours.episode(ep)
+        images = {k: ours.frames(ep, k) for k in ours.camera_keys}
+        for t in range(int(ours.episode_lengths[ep])):
+            frame = {k: numeric[k][t] for k in features if k not in images}
+            writer.add_frame({**frame, **{k: v[t] for k, v in images.items()}, "task": task})
+        writer.save_episode()
+    writer.finalize()
+    assert not (root / "meta" / "concepts.json").exists()
+    logs = lerobot_train(root, tmp_path / "out", steps=8)
+    assert logs and all(r["concept_loss"] > 0 for r in logs)
+    saved = json.loads((tmp_path / "out" / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text())
+    assert sorted(saved["concept_schema"]) == ["color", "location", "shape", "target"]  # the template's fields
+    assert sorted(saved["concept_schema"]["target"]) == ["A", "B"]  # the values the task strings name
+
+
+def test_a_concept_policy_without_concepts_or_matching_tasks_fails_clearly(dataset, tmp_path):
+    from lerobot_policy_conceptact.concept_labels import ConceptLabels
+
+    with pytest.raises(ValueError, match=r"no meta/concepts.json, and none of its 1 task string\(s\) match"):
+        ConceptLabels.from_dataset(tmp_path, 1, ["pick the thing"], AUTHORS)
+
+
+@pytest.mark.parametrize("method", ["conceptact", "conceptact-heads"])
+def test_a_conceptact_train_checkpoint_exports_to_lerobot_in_one_command(dataset, tmp_path, method):
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+    from conceptact.policies import load_policy
+    from conceptact.testing import TINY_POLICY
+    from conceptact.training import TrainConfig, train
+
+    run = tmp_path / "run"
+    policy_overrides = {**TINY_POLICY, "chunk_size": 4, "n_action_steps": 4, "temporal_ensemble_coeff": None}
+    cfg = TrainConfig(
+        datasets=[str(dataset)],
+        method=method,
+        steps=3,
+        batch_size=2,
+        out=str(run),
+        progress=False,
+        policy=policy_overrides,
+        holdout=0.0,
+    )
+    train(cfg)
+    out = tmp_path / "exported"
+    cmd = [sys.executable, "-m", "lerobot_policy_conceptact.export", str(run), str(out)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    kind = method.replace("-", "_")
+    policy = get_policy_class(kind).from_pretrained(out)
+    pre, post = make_pre_post_processors(policy.config, pretrained_path=str(out))
+    ours = load_policy(run / "checkpoints" / "0000003" / "pretrained_model")
+    state = torch.randn(6)
+    images = {f"observation.images.{c}": torch.rand(3, 32, 32) for c in ours.config.cameras}
+    policy.reset()
+    ours.reset()
+    action = post(policy.select_action(pre({"observation.state": state, **images})))
+    torch.testing.assert_close(action[0], ours.select_action({"observation.state": state, **images}))
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert again.returncode != 0 and "not empty" in again.stderr  # never overwrites
