@@ -51,7 +51,7 @@ PLUGIN_STAMP := $(PLUGIN_VENV)/.plugin-installed
 $(PLUGIN_STAMP): pyproject.toml plugins/lerobot_policy_conceptact/pyproject.toml
 	test -x $(PLUGIN_VENV)/bin/python || $(LEROBOT_PYTHON) -m venv $(PLUGIN_VENV)
 	$(PLUGIN_VENV)/bin/python -m pip install --quiet 'lerobot[dataset,training]==$(PLUGIN_LEROBOT)' 'pytest>=8,<10' \
-		-e . -e plugins/lerobot_policy_conceptact
+		-e '.[language]' -e plugins/lerobot_policy_conceptact
 	touch $@
 
 test-lerobot-plugin: $(PLUGIN_STAMP)

@@ -25,28 +25,8 @@ AUTHORS = "Grasping Color: {color} Shape: {shape} Location: {location} Dropoff: 
 
 def lerobot_train(dataset: Path, out: Path, steps: int, policy_type: str = "conceptact", **overrides) -> list[dict]:
     """Run lerobot-train as a user would; the logged metrics of every log step."""
-    cmd = [
-        str(TRAIN),
-        "--dataset.repo_id=local/test",
-        f"--dataset.root={dataset}",
-        f"--policy.type={policy_type}",
-        "--policy.preset=cpu",
-        f"--policy.overrides={json.dumps({**TINY, **overrides})}",
-        "--policy.push_to_hub=false",
-        "--policy.device=cpu",
-        f"--steps={steps}",
-        "--batch_size=4",
-        f"--output_dir={out}",
-        f"--save_freq={steps}",
-        "--log_freq=4",
-        "--wandb.enable=false",
-        "--num_workers=0",
-        "--seed=0",
-    ]
-    env = {**os.environ, "OMP_NUM_THREADS": "2", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    run = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
-    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
-    logs = re.findall(r"step:(\d+) .*?loss:([\d.]+).*?concept_loss:([\d.]+)", run.stdout + run.stderr)
+    output = _train_output(dataset, out, policy_type, steps, overrides)
+    logs = re.findall(r"step:(\d+) .*?loss:([\d.]+).*?concept_loss:([\d.]+)", output)
     return [{"step": int(s), "loss": float(loss), "concept_loss": float(c)} for s, loss, c in logs]
 
 
@@ -205,3 +185,49 @@ def test_a_conceptact_train_checkpoint_exports_to_lerobot_in_one_command(dataset
     torch.testing.assert_close(action[0], ours.select_action({"observation.state": state, **images}))
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert again.returncode != 0 and "not empty" in again.stderr  # never overwrites
+
+
+def test_lav_act_trains_on_the_task_strings_and_reads_the_task_at_deployment(dataset, tmp_path):
+    pytest.importorskip("transformers", reason="LAV-ACT's text encoder: conceptact[language]")
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+    out = tmp_path / "out"
+    logs = re.findall(r"step:\d+ .*?l1_loss:([\d.]+)", _train_output(dataset, out, "lav_act"))
+    assert logs  # trained (no concept loss: LAV-ACT conditions on the description instead)
+    directory = out / "checkpoints" / "last" / "pretrained_model"
+    policy = get_policy_class("lav_act").from_pretrained(directory)
+    pre, post = make_pre_post_processors(policy.config, pretrained_path=str(directory))
+    frame = {"observation.state": torch.zeros(6)}
+    for cam in ("scene", "wrist"):
+        frame[f"observation.images.{cam}"] = torch.rand(3, 96, 128)
+    with pytest.raises(KeyError, match="task"):
+        policy.select_action(pre(dict(frame)))
+    policy.reset()
+    task = "Pick up the red cube at location 3 and place it in area A"
+    action = post(policy.select_action(pre({**frame, "task": task})))
+    assert action.shape == (1, 6) and torch.isfinite(action).all()
+
+
+def _train_output(dataset: Path, out: Path, policy_type: str, steps: int = 8, overrides: dict | None = None) -> str:
+    cmd = [
+        str(TRAIN),
+        "--dataset.repo_id=local/test",
+        f"--dataset.root={dataset}",
+        f"--policy.type={policy_type}",
+        "--policy.preset=cpu",
+        f"--policy.overrides={json.dumps({**TINY, **(overrides or {})})}",
+        "--policy.push_to_hub=false",
+        "--policy.device=cpu",
+        f"--steps={steps}",
+        "--batch_size=4",
+        f"--output_dir={out}",
+        f"--save_freq={steps}",
+        "--log_freq=4",
+        "--wandb.enable=false",
+        "--num_workers=0",
+        "--seed=0",
+    ]
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    run = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    return run.stdout + run.stderr
