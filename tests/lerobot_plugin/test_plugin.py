@@ -148,7 +148,7 @@ def test_a_concept_policy_without_concepts_or_matching_tasks_fails_clearly(datas
         ConceptLabels.from_dataset(tmp_path, 1, ["pick the thing"], AUTHORS)
 
 
-@pytest.mark.parametrize("method", ["conceptact", "conceptact-heads"])
+@pytest.mark.parametrize("method", ["conceptact", "conceptact-heads", "act"])  # act: LeRobot's own ACT
 def test_a_conceptact_train_checkpoint_exports_to_lerobot_in_one_command(dataset, tmp_path, method):
     from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
@@ -158,6 +158,8 @@ def test_a_conceptact_train_checkpoint_exports_to_lerobot_in_one_command(dataset
 
     run = tmp_path / "run"
     policy_overrides = {**TINY_POLICY, "chunk_size": 4, "n_action_steps": 4, "temporal_ensemble_coeff": None}
+    if method == "act":  # LeRobot's ACT has a frozen-batch-norm ResNet
+        policy_overrides.update(vision_backbone="resnet18", backbone_norm="frozen_bn")
     cfg = TrainConfig(
         datasets=[str(dataset)],
         method=method,
@@ -178,7 +180,7 @@ def test_a_conceptact_train_checkpoint_exports_to_lerobot_in_one_command(dataset
     pre, post = make_pre_post_processors(policy.config, pretrained_path=str(out))
     ours = load_policy(run / "checkpoints" / "0000003" / "pretrained_model")
     state = torch.randn(6)
-    images = {f"observation.images.{c}": torch.rand(3, 32, 32) for c in ours.config.cameras}
+    images = {f"observation.images.{c}": torch.rand(3, *ours.config.image_size) for c in ours.config.cameras}
     policy.reset()
     ours.reset()
     action = post(policy.select_action(pre({"observation.state": state, **images})))
