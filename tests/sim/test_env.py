@@ -73,3 +73,21 @@ def test_registered_ids():
     obs, info = env.reset(seed=0)
     assert obs[image_key("scene")].shape == (24, 32, 3) and info["max_score"] == 6
     env.close()
+
+
+def test_collecting_then_importing_torchvision_in_one_process_does_not_crash(tmp_path):
+    """Rendering (Mesa's EGL, its own LLVM) before torchvision's first import (triton, another LLVM) segfaulted
+    a collect-then-train process; a fresh interpreter, since pytest has imported torchvision already.
+    """
+    import subprocess
+    import sys
+
+    script = (
+        "import sys\n"
+        "from conceptact.sim.collect import collect_demonstrations\n"
+        "collect_demonstrations('sorting', sys.argv[1], configs=['cube-green-1'], video_codec='h264', progress=False)\n"
+        "import torchvision\n"
+        "print('trained next')\n"
+    )
+    run = subprocess.run([sys.executable, "-c", script, str(tmp_path / "ds")], capture_output=True, text=True)
+    assert run.returncode == 0 and "trained next" in run.stdout, (run.returncode, run.stderr[-2000:])

@@ -51,11 +51,9 @@ def run(args) -> int:
         "data_fraction": args.data_fraction,
         "eval_every": args.eval_every,
     }
-    if args.resume and any(v is not None for k, v in flags.items() if k not in ("steps", "datasets")):
-        raise ValueError("--resume continues a run as configured; only --steps (and --dataset) may change")
-    evals = {"episodes": args.eval_episodes, "task": args.eval_task}
-    evals = {k: v for k, v in evals.items() if v is not None}
-    if args.resume and evals:
+    evals = {k: v for k, v in {"episodes": args.eval_episodes, "task": args.eval_task}.items() if v is not None}
+    changed = evals or any(v is not None for k, v in flags.items() if k not in ("steps", "datasets"))
+    if args.resume and changed:
         raise ValueError("--resume continues a run as configured; only --steps (and --dataset) may change")
     values = {**cfg.to_dict(), **{k: v for k, v in flags.items() if v is not None}}
     values["eval"] = {**values["eval"], **evals}

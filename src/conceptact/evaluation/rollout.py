@@ -211,12 +211,9 @@ def _make_env(policy, task: Task, image_size: tuple[int, int], max_steps: int | 
 
 @contextmanager
 def _execution(policy, n_action_steps: int | None, temporal_ensemble: float | None):
-    """Temporarily switch chunk execution; restore config, train/eval mode and a fresh queue afterwards."""
-    if n_action_steps is not None and temporal_ensemble is not None:
-        raise ValueError(
-            "choose either n_action_steps or temporal_ensemble, not both "
-            "(temporal ensembling queries the policy every step)"
-        )
+    """Temporarily switch chunk execution (at most one of the two: EvalConfig checks); restore config,
+    train/eval mode and a fresh queue afterwards.
+    """
     original, was_training = policy.config, policy.training
     changes = {}
     if temporal_ensemble is not None:

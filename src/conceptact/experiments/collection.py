@@ -17,10 +17,6 @@ def ensure_demonstrations(
     """A LeRobot dataset of ``task``'s training configurations at ``path``: reused when it already holds the
     expected number of episodes (collection is deterministic in ``seed``), else collected afresh.
     """
-    # Training may follow in this same process (a one-worker sweep). Importing torchvision (torch._dynamo →
-    # triton, which carries its own LLVM) after Mesa's EGL renderer has loaded its LLVM segfaults; the other
-    # order is safe, so the policies are imported before the first frame is rendered.
-    import conceptact.policies  # noqa: F401
     from conceptact.data import LeRobotDataset
     from conceptact.sim import get_task
     from conceptact.sim.collect import collect_demonstrations

@@ -11,6 +11,7 @@ so the driver alone writes the results table, one whole cell at a time.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 
 from conceptact.experiments.sweep_cell import CellJob, CellOutcome, run_cell
@@ -65,17 +66,13 @@ class RayExecutor:
         try:
             remote = ray.remote(num_cpus=self.cpus_per_cell, num_gpus=self.gpus_per_cell, max_retries=0)(run_cell)
             threads = max(1, int(self.cpus_per_cell))
-            pending = [remote.remote(_with_threads(job, threads)) for job in jobs]
+            pending = [remote.remote(dataclasses.replace(job, threads=threads)) for job in jobs]
             while pending:
                 done, pending = ray.wait(pending, num_returns=1)
                 on_done(ray.get(done[0]))
         finally:
             if started:
                 ray.shutdown()
-
-
-def _with_threads(job: CellJob, threads: int) -> CellJob:
-    return CellJob(job.cell, job.labels, job.train, threads=threads)
 
 
 def make_executor(name: str, workers: int | None = None, address: str | None = None, **ray_options):

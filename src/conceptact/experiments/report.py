@@ -28,6 +28,7 @@ from conceptact import stats
 from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments import report_plots
 from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
+from conceptact.experiments.sweep_config import cell_id
 
 REPORT_DIR = "report"
 BOTH = "both"
@@ -61,6 +62,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
     sample = score_arrays(rows, tasks, methods)
     learning = score_arrays(rows, tasks, methods, learning_fraction)
     accuracy, missing_evals = concept_accuracy(sweep_dir, rows, tasks, methods)
+    failed = failed_cells(rows)
     report = {
         "tasks": tasks,
         "methods": [{"name": m, "policy": p} for m, p in methods.items()],
@@ -77,10 +79,10 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         "excluded": [{"view": "sample_efficiency", **e} for e in sample.excluded]
         + [{"view": "learning_efficiency", **e} for e in learning.excluded]
         + missing_evals,
-        "failed_cells": failed_cells(rows),
+        "failed_cells": failed,
         "cells": {
             "finished": len({r["cell"] for r in rows if r["status"] == OK}),
-            "failed": len(failed_cells(rows)),
+            "failed": len(failed),
             "seeds": sorted({r["seed"] for r in rows}),
         },
         "settings": settings,
@@ -205,7 +207,7 @@ def _dropped_seed(status: dict[str, str], task: str, method: str, seed: int, mis
     """Why ``seed`` lacks some of ``method``'s strata (``status``: cell -> ok/failed), one reason per cell."""
     reasons = []
     for fraction in sorted({f for f, _ in missing}):
-        cell = f"{task}/{method}/f{fraction:.2f}/s{seed}"
+        cell = cell_id(task, method, fraction, seed)
         steps = [step for f, step in missing if f == fraction]
         if status.get(cell) == FAILED:
             reasons.append(f"{cell} failed")

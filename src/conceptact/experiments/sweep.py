@@ -35,7 +35,6 @@ class SweepSummary:
     finished: int  # finished by this invocation
     failed: list[tuple[str, str]]  # (cell, error) of this invocation
     wall_time_s: float
-    trained_time_s: float  # summed wall time of the cells this invocation ran
 
     @property
     def cells_per_hour(self) -> float:
@@ -55,19 +54,18 @@ def run_sweep(sweep: SweepConfig, out: str | Path, executor, progress: bool = Tr
     jobs = [cell_job(sweep, c, datasets[c.task], out) for c in todo]
     labels = {j.cell: j.labels for j in jobs}
     failed: list[tuple[str, str]] = []
-    done_now = [0]
-    spent = [0.0]
+    done_now = 0
     bar = _bar(len(cells), len(cells) - len(todo), progress)
     print(f"{len(cells)} cells, {len(cells) - len(todo)} already finished; running {len(todo)} ({executor.describe()})")
 
     def on_done(outcome: CellOutcome) -> None:
+        nonlocal done_now
         table.replace_cell(outcome.cell, outcome.table_rows(labels[outcome.cell]))
-        spent[0] += outcome.wall_time_s
         if outcome.status == FAILED:
             failed.append((outcome.cell, outcome.error or ""))
             _write(f"failed {outcome.cell}: {outcome.error}", bar)
         else:
-            done_now[0] += 1
+            done_now += 1
         if bar is not None:
             bar.update(1)
             bar.set_postfix(failed=len(failed), last=outcome.cell)
@@ -81,10 +79,9 @@ def run_sweep(sweep: SweepConfig, out: str | Path, executor, progress: bool = Tr
     return SweepSummary(
         cells=len(cells),
         skipped=len(cells) - len(todo),
-        finished=done_now[0],
+        finished=done_now,
         failed=failed,
         wall_time_s=time.perf_counter() - start,
-        trained_time_s=spent[0],
     )
 
 

@@ -35,7 +35,6 @@ class CellOutcome:
     rows: list[dict[str, Any]] = field(default_factory=list)
     error: str | None = None
     wall_time_s: float = 0.0
-    trained: bool = True  # False: the run was already complete, only its rows were read back
 
     def table_rows(self, labels: dict[str, Any]) -> list[dict[str, Any]]:
         if self.status == OK:
@@ -50,34 +49,33 @@ def run_cell(job: CellJob) -> CellOutcome:
             import torch
 
             torch.set_num_threads(job.threads)
-        trained = _train(job)
+        _train(job)
         rows = read_rows(Path(job.train["out"]), job.labels)
         if not rows:
             raise RuntimeError(f"{job.train['out']}: training finished without an evaluation (eval_every unset?)")
-        return CellOutcome(job.cell, OK, rows, wall_time_s=time.perf_counter() - start, trained=trained)
+        return CellOutcome(job.cell, OK, rows, wall_time_s=time.perf_counter() - start)
     except Exception as err:  # recorded, not raised: the sweep goes on
         where = traceback.extract_tb(err.__traceback__)[-1]
         error = f"{type(err).__name__}: {err} (at {Path(where.filename).name}:{where.lineno})"
         return CellOutcome(job.cell, FAILED, error=error, wall_time_s=time.perf_counter() - start)
 
 
-def _train(job: CellJob) -> bool:
-    """Train the cell's run, resuming from its last checkpoint when it has one; False if it was complete."""
+def _train(job: CellJob) -> None:
+    """Train the cell's run, resuming from its last checkpoint when it has one (nothing if it is complete)."""
     from conceptact.training import TrainConfig, load_run_config, train
 
     cfg = TrainConfig.from_dict(job.train, where=f"cell {job.cell}")
     run_dir = Path(cfg.out)
     if (run_dir / EVAL_FILE).is_file():
-        return False  # finished (its rows may just not have reached the table)
+        return  # finished (its rows may just not have reached the table)
     if (run_dir / "checkpoints" / "last").is_file():
         _, policy = load_run_config(run_dir)
-        result = train(cfg, resume=True, policy_config_dict=policy)
+        train(cfg, resume=True, policy_config_dict=policy)
     else:
-        result = train(cfg)
+        train(cfg)
     last = last_eval(run_dir)
     if last is not None:
         atomic_write_bytes(run_dir / EVAL_FILE, last.read_bytes())
-    return not result.already_complete
 
 
 def last_eval(run_dir: Path) -> Path | None:

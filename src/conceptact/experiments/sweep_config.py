@@ -65,9 +65,7 @@ class MethodSpec:
             item = {"name": item, "policy": item}
         if not isinstance(item, dict) or "name" not in item:
             raise ValueError(f"{where}: expected a method name or {{name = ..., policy = ..., overrides = {{...}}}}")
-        unknown = sorted(set(item) - {"name", "policy", "overrides"})
-        if unknown:
-            raise ValueError(f"{where}: unknown key(s) {unknown}; a method has name, policy, overrides")
+        check_fields(where, item, cls, "key")
         policy = item.get("policy", item["name"])
         check_choice(f"{where}.policy", policy, Method)
         return cls(str(item["name"]), policy, dict(item.get("overrides", {})))
@@ -174,7 +172,12 @@ class Cell:
 
     @property
     def id(self) -> str:
-        return f"{self.task}/{self.method.name}/f{self.fraction:.2f}/s{self.seed}"
+        return cell_id(self.task, self.method.name, self.fraction, self.seed)
+
+
+def cell_id(task: str, method: str, fraction: float, seed: int) -> str:
+    """A cell's name in results and its run directory under ``DIR/runs/``."""
+    return f"{task}/{method}/f{fraction:.2f}/s{seed}"
 
 
 def _data_spec(data: dict[str, Any]) -> DataSpec:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from conceptact.constants import ACTION, OBS_STATE, camera_name
 from conceptact.policies.common.pretrained import CheckpointError, load_tensors
+from conceptact.policies.common.processor import ACTProcessor
 
 # LeRobot policy type → this project's method.
 LEROBOT_TYPES = {"conceptact": "conceptact", "conceptact_heads": "conceptact-heads", "lav_act": "lav-act"}
@@ -40,7 +41,7 @@ def resolve_lerobot_dir(path: Path) -> Path | None:
 
 
 def load_lerobot_checkpoint(directory: str | Path, map_location: str = "cpu"):
-    from conceptact.policies.factory import make_config, make_policy
+    from conceptact.policies.factory import POLICIES, make_config
 
     directory = Path(directory)
     data = json.loads((directory / "config.json").read_text())
@@ -61,16 +62,10 @@ def load_lerobot_checkpoint(directory: str | Path, map_location: str = "cpu"):
         config = make_config(method, data.get("preset", "paper"), **{**derived, **(data.get("overrides") or {})})
     except (TypeError, ValueError) as err:
         raise CheckpointError(f"{directory / 'config.json'}: not a valid {method} config ({err})") from err
-    policy = make_policy(config.replace(pretrained_backbone=False), _normalizer_stats(directory))
-    policy.config = config
     weights = {k[len(WEIGHTS_PREFIX) :]: v for k, v in load_tensors(directory / "model.safetensors").items()}
-    try:
-        policy.model.load_state_dict(weights, strict=True)
-    except RuntimeError as err:
-        first = " ".join(str(err).strip().splitlines()[:3])[:300]
-        where = directory / "model.safetensors"
-        raise CheckpointError(f"{where}: weights do not match {method}'s config ({first})") from err
-    return policy.to(map_location)
+    processor = ACTProcessor(config, _normalizer_stats(directory))
+    where = f"{directory / 'model.safetensors'}: weights do not match {method}'s config"
+    return POLICIES[method][1].from_weights(config, weights, processor, where).to(map_location)
 
 
 def _normalizer_stats(directory: Path) -> dict[str, dict]:

@@ -175,6 +175,11 @@ class Cameras:
     """
 
     def __init__(self, model: mujoco.MjModel, height: int, width: int, shadows: bool = False, skybox: bool = False):
+        # Importing torchvision (torch._dynamo → triton, which carries its own LLVM) after Mesa's EGL renderer
+        # has loaded LLVM segfaults, and collect-then-train in one process does exactly that; the other order
+        # is safe, so torchvision is loaded before the first renderer (a no-op where a policy already did).
+        import torchvision  # noqa: F401
+
         self.renderer = mujoco.Renderer(model, height, width)
         self.shadows, self.skybox = shadows, skybox
 

@@ -159,21 +159,25 @@ class ACTPolicy(nn.Module):
             config = cls.config_class.from_dict(data)
         except (TypeError, ValueError) as err:
             raise CheckpointError(f"{directory / CONFIG_FILE}: invalid config ({err})") from err
-        # The weights come from the checkpoint: never try to download ImageNet weights here.
-        build = config.replace(pretrained_backbone=False)
-        policy = cls(build, stats=None)
-        policy.config = config
         weights = load_tensors(directory / WEIGHTS_FILE)
+        processor = ACTProcessor.from_state_dict(config, load_tensors(directory / STATS_FILE))
+        where = f"{directory / WEIGHTS_FILE}: weights do not match the config in {directory / CONFIG_FILE}"
+        return cls.from_weights(config, weights, processor, where).to(map_location)
+
+    @classmethod
+    def from_weights(cls, config: ACTConfig, weights: Mapping[str, Tensor], processor: ACTProcessor, where: str):
+        """The policy ``config`` describes, with the network's ``weights`` and its ``processor``; ``where``
+        opens the error when the weights do not fit. ImageNet weights are never downloaded: they are in ``weights``.
+        """
+        policy = cls(config.replace(pretrained_backbone=False), stats=None)
+        policy.config = config
         try:
             policy.model.load_state_dict(weights, strict=True)
         except RuntimeError as err:  # missing/unexpected keys or shape mismatches
             first = str(err).strip().splitlines()[:3]
-            raise CheckpointError(
-                f"{directory / WEIGHTS_FILE}: weights do not match the config in "
-                f"{directory / CONFIG_FILE} ({' '.join(first)[:300]})"
-            ) from err
-        policy.processor = ACTProcessor.from_state_dict(config, load_tensors(directory / STATS_FILE))
-        return policy.to(map_location)
+            raise CheckpointError(f"{where} ({' '.join(first)[:300]})") from err
+        policy.processor = processor
+        return policy
 
 
 def _is_unbatched(observation: Mapping[str, object]) -> bool:
