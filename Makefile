@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test lint venv clean lerobot-venv bench-vs-lerobot test-lerobot-plugin
+.PHONY: demo test lint venv clean lerobot-venv bench-vs-lerobot test-lerobot-plugin browser
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -18,11 +18,25 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/conceptact demo
 
-test: $(STAMP)
+test: $(STAMP) browser
 	$(BIN)/ruff check src tests benchmarks plugins
 	$(BIN)/ruff format --check src tests benchmarks plugins
 	$(BIN)/python -m pytest -q
 	$(MAKE) test-lerobot-plugin
+
+# The annotation page's browser test (tests/annotator/test_browser.py) drives Debian's Chromium through
+# Playwright (a dev dependency). Install Chromium where this machine lets us (apt-get as root, or passwordless
+# sudo); where it cannot, say so: the test then skips with the same message.
+APT_INSTALL := DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium
+browser:
+	@if command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		echo "installing Debian's chromium for the browser test"; \
+		{ apt-get update -qq && $(APT_INSTALL) >/dev/null; } || echo "apt-get could not install chromium: the browser test will be skipped"; \
+	elif command -v apt-get >/dev/null 2>&1 && sudo -n true 2>/dev/null; then \
+		echo "installing Debian's chromium for the browser test (sudo)"; \
+		{ sudo -n apt-get update -qq && sudo -n env $(APT_INSTALL) >/dev/null; } || echo "apt-get could not install chromium: the browser test will be skipped"; \
+	else echo "no Chromium, and no apt-get as root or passwordless sudo to install it: the browser test will be skipped"; fi
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks plugins

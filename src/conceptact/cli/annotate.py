@@ -1,4 +1,4 @@
-r"""``conceptact annotate DATASET``: set episode concepts from a file, a task template, or a prompt.
+r"""``conceptact annotate DATASET``: set episode concepts from a file, a task template, a prompt or a web page.
 
 Examples::
 
@@ -6,6 +6,8 @@ Examples::
         --template "Pick up the {color} {shape} at location {location} and place it in area {target}" --class target=A,B
     conceptact annotate data/sort --file concepts.csv      # episode_index,shape,color,target
     conceptact annotate data/sort --interactive            # walks the unannotated episodes
+    conceptact annotate data/sort --web                    # a page at http://127.0.0.1:8765/ with the videos
+    conceptact annotate data/sort --web --template "Pick up the {color} {shape}"   # ... with suggestions
 
 The schema comes from ``--schema``/``--class``, else from the dataset's ``meta/concepts.json``, else (file
 and template imports) from the values seen. Validation happens before anything is written; the write
@@ -40,10 +42,18 @@ def register(subparsers) -> None:
         description=__doc__.splitlines()[0],
     )
     p.add_argument("dataset", type=Path, help="LeRobot dataset directory")
-    src = p.add_mutually_exclusive_group(required=True)
+    src = p.add_mutually_exclusive_group()
     src.add_argument("--file", type=Path, help="CSV (episode_index,<class>...) or JSON {episode: {class: value}}")
-    src.add_argument("--template", help='pattern over task strings, e.g. "Pick up the {color} {shape}"')
+    src.add_argument(
+        "--template",
+        help='pattern over task strings, e.g. "Pick up the {color} {shape}" (with --web: shown as suggestions)',
+    )
     src.add_argument("--interactive", action="store_true", help="prompt for each unannotated episode")
+    web = p.add_argument_group("web page")
+    web.add_argument("--web", action="store_true", help="annotate in a browser: episode videos and a picker per class")
+    web.add_argument("--host", default="127.0.0.1", help="address to listen on (default: this machine only)")
+    web.add_argument("--port", type=int, default=8765, help="port to listen on (0: any free port)")
+    web.add_argument("--open", action="store_true", help="open the page in the default browser")
     p.add_argument("--schema", type=Path, help='JSON schema: {"color": ["red", ...], ...} or a concepts.json')
     p.add_argument(
         "--class",
@@ -108,9 +118,53 @@ def _read_line() -> str | None:
     return None if line == "" else line.rstrip("\n")
 
 
+def _serve(ds: LeRobotDataset, args, ann: ConceptAnnotations | None) -> int:
+    from conceptact.annotator.app import bind, make_server, url_of
+    from conceptact.annotator.store import AnnotationStore
+
+    if args.template:
+        fields = template_fields(args.template)
+        if ann is None:  # the values the template finds define the schema, as for an import
+            found, _unmatched = assignments_from_template(ds.episode_tasks, args.template)
+            ann = ConceptAnnotations(schema_from_values(found.values(), fields), num_episodes=ds.num_episodes)
+        unknown = [f for f in fields if f not in ann.schema.names]
+        if unknown:
+            raise CLIError(f"template placeholder(s) {unknown} are not concept classes {ann.schema.names}")
+    if ann is None:
+        raise CLIError(f"{args.dataset}: no concept schema; give --schema FILE, --class NAME=V1,V2,... or --template")
+    if args.dry_run:
+        raise CLIError("--dry-run does not apply to --web (the page saves each pick as it is made)")
+    store = AnnotationStore(ds, ann, template=args.template)
+    try:
+        sock = bind(args.host, args.port)
+    except OSError as err:
+        raise CLIError(str(err)) from None
+    url = url_of(sock)
+    cov = ann.coverage(ds.num_episodes)
+    print(
+        f"annotating {ds.root} ({ds.num_episodes} episodes: {cov['complete']} complete, {cov['partial']} partial, "
+        f"{cov['none']} none) at {url}\nsaving to {store.concepts_path}; Ctrl-C stops",
+        flush=True,
+    )
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"warning: listening on {args.host}: anyone who can reach it can edit the annotations", flush=True)
+    if args.open:
+        import webbrowser
+
+        webbrowser.open(url)
+    make_server(store).run(sockets=[sock])
+    return 0
+
+
 def run(args) -> int:
+    if args.web and (args.file is not None or args.interactive):
+        raise CLIError("--web cannot be combined with --file or --interactive")
+    if not (args.web or args.file is not None or args.template or args.interactive):
+        raise CLIError("annotate: give one of --file, --template, --interactive or --web")
     ds = LeRobotDataset(args.dataset, check_videos=False)
     ann = _initial(ds, args)
+    if args.web:
+        return _serve(ds, args, ann)
     if args.interactive:
         if ann is None:
             raise CLIError(f"{args.dataset}: no concept schema; give --schema FILE or --class NAME=V1,V2,...")

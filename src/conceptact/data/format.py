@@ -218,8 +218,13 @@ def read_parquet(path: Path, columns: list[str] | None = None) -> pa.Table:
     return table
 
 
+def json_bytes(data: Any) -> bytes:
+    """The exact bytes :func:`write_json` writes (so a writer can know the digest of what it wrote)."""
+    return (json.dumps(data, indent=4, ensure_ascii=False) + "\n").encode("utf-8")
+
+
 def write_json(path: Path, data: Any) -> None:
-    atomic_write_bytes(path, (json.dumps(data, indent=4, ensure_ascii=False) + "\n").encode("utf-8"))
+    atomic_write_bytes(path, json_bytes(data))
 
 
 def write_parquet(path: Path, table: pa.Table) -> None:

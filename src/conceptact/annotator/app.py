@@ -1,0 +1,128 @@
+"""The annotation page's HTTP side: a small Starlette app over :class:`AnnotationStore`.
+
+Routes (the JSON API is what the page uses and what the tests drive):
+
+* ``GET /``: the page; ``GET /static/…``: its script and style.
+* ``GET /api/dataset``: schema, version, coverage, every episode's task, state, values and suggestion.
+* ``GET /api/episodes/{n}``: one episode, with a video segment (url, start, end) per camera.
+* ``PUT /api/episodes/{n}`` ``{"values": {class: value | null}, "version": v}``: 200 with the new
+  version, 400 for a value the schema rejects, 409 when the file changed on disk since ``v``.
+* ``GET /videos/{id}``: a dataset mp4, with HTTP range requests so the browser seeks inside the file
+  that many episodes share.
+
+Errors are JSON ``{"error": message}`` naming the episode, class or value.
+"""
+
+from __future__ import annotations
+
+import socket
+from pathlib import Path
+
+from starlette.applications import Starlette
+from starlette.requests import Request
+from starlette.responses import FileResponse, JSONResponse, Response
+from starlette.routing import Mount, Route
+from starlette.staticfiles import StaticFiles
+
+from conceptact.annotator.store import AnnotationStore, ConflictError
+
+STATIC_DIR = Path(__file__).with_name("static")
+
+
+def _error(status: int, message: str, **extra) -> JSONResponse:
+    return JSONResponse({"error": message, **extra}, status_code=status)
+
+
+def _episode_number(request: Request) -> int | JSONResponse:
+    text = request.path_params["episode"]
+    if not text.isdigit():
+        return _error(404, f"episode {text!r} is not an episode index")
+    return int(text)
+
+
+def create_app(store: AnnotationStore) -> Starlette:
+    """The app serving ``store``'s dataset (one dataset per server)."""
+
+    def page(request: Request) -> Response:
+        return FileResponse(STATIC_DIR / "index.html", headers={"Cache-Control": "no-store"})
+
+    def dataset(request: Request) -> Response:
+        try:
+            return JSONResponse(store.overview())
+        except (ConflictError, ValueError) as err:
+            return _error(409, str(err), conflict=True)
+
+    async def episode(request: Request) -> Response:
+        ep = _episode_number(request)
+        if isinstance(ep, Response):
+            return ep
+        if request.method == "GET":
+            try:
+                return JSONResponse(store.episode(ep))
+            except IndexError as err:
+                return _error(404, str(err))
+            except (ConflictError, ValueError) as err:
+                return _error(409, str(err), conflict=True)
+        try:
+            body = await request.json()
+        except ValueError:
+            return _error(400, "request body must be JSON {'values': {...}, 'version': ...}")
+        if not isinstance(body, dict) or "version" not in body:
+            return _error(400, "request body must be an object with 'values' and 'version'")
+        try:
+            return JSONResponse(store.set_values(ep, body.get("values"), str(body["version"])))
+        except IndexError as err:
+            return _error(404, str(err))
+        except ConflictError as err:
+            return _error(409, str(err), conflict=True)
+        except ValueError as err:
+            return _error(400, f"episode {ep}: {err}")
+
+    def video(request: Request) -> Response:
+        try:
+            path = store.video_file(int(request.path_params["file_id"]))
+        except IndexError as err:
+            return _error(404, str(err))
+        if not path.is_file():
+            return _error(404, f"{path}: video file not found")
+        return FileResponse(path, media_type="video/mp4")
+
+    return Starlette(
+        routes=[
+            Route("/", page),
+            Route("/api/dataset", dataset),
+            Route("/api/episodes/{episode}", episode, methods=["GET", "PUT"]),
+            Route("/videos/{file_id:int}", video),
+            Mount("/static", StaticFiles(directory=STATIC_DIR), name="static"),
+        ]
+    )
+
+
+def bind(host: str, port: int) -> socket.socket:
+    """A listening socket, or an ``OSError`` naming the address (port 0: any free port)."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((host, port))
+    except OSError as err:
+        sock.close()
+        raise OSError(f"cannot listen on {host}:{port} ({err.strerror}); pass another --port") from None
+    sock.listen(128)
+    return sock
+
+
+def url_of(sock: socket.socket) -> str:
+    host, port = sock.getsockname()[:2]
+    host = f"[{host}]" if ":" in host else host
+    return f"http://{host}:{port}/"
+
+
+def make_server(store: AnnotationStore, log_level: str = "warning"):
+    """A uvicorn server for the app; run it with ``server.run(sockets=[bind(host, port)])``."""
+    import uvicorn
+
+    return uvicorn.Server(uvicorn.Config(create_app(store), log_level=log_level, access_log=False))
+
+
+__all__ = ["create_app", "bind", "url_of", "make_server"]

@@ -1,0 +1,230 @@
+"""What the annotation page reads and writes, independent of HTTP.
+
+The store never trusts its own memory of ``meta/concepts.json``: every write re-reads the file,
+compares its digest with the version the page last saw, applies one episode's change through
+:class:`ConceptAnnotations` (the CLI's validation) and saves through its atomic writer (which keeps
+``concepts.json.bak``). Another process that wrote the file in between (a second tab, ``conceptact
+annotate --file``, an editor) makes the write fail with :class:`ConflictError` instead of being
+silently overwritten; ``meta/info.json`` changing (episodes added or rewritten) does the same.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import threading
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from conceptact.data.annotate import assignments_from_template, canonicalise_case
+from conceptact.data.concepts_io import ConceptAnnotations
+from conceptact.data.format import CONCEPTS_PATH, INFO_PATH, json_bytes
+from conceptact.data.reader import LeRobotDataset
+
+NO_FILE = "absent"
+
+
+class ConflictError(RuntimeError):
+    """The dataset on disk is not the one the page last read; nothing was written."""
+
+
+def _digest_bytes(raw: bytes) -> str:
+    return hashlib.sha256(raw).hexdigest()[:20]
+
+
+def _digest(path: Path) -> str:
+    try:
+        return _digest_bytes(path.read_bytes())
+    except FileNotFoundError:
+        return NO_FILE
+
+
+def episode_state(values: Mapping[str, str], num_classes: int) -> str:
+    """``complete`` / ``partial`` / ``none``: the episode list's badge and filter."""
+    if not values:
+        return "none"
+    return "complete" if len(values) >= num_classes else "partial"
+
+
+@dataclass(frozen=True)
+class VideoSegment:
+    """One camera's view of one episode: a time window inside a (possibly shared) mp4 file."""
+
+    camera: str
+    file_id: int
+    start: float
+    end: float
+
+
+class AnnotationStore:
+    """One dataset's episodes, videos and concept annotations, with versioned, validated writes."""
+
+    def __init__(self, dataset: LeRobotDataset, annotations: ConceptAnnotations, template: str | None = None):
+        self.root = dataset.root
+        self.name = dataset.root.name
+        self.fps = dataset.fps
+        self.cameras = list(dataset.camera_keys)
+        self.tasks = list(dataset.episode_tasks)
+        self.lengths = [int(n) for n in dataset.episode_lengths]
+        self.num_episodes = dataset.num_episodes
+        self.schema = annotations.schema
+        self.template = template
+        self._lock = threading.Lock()
+        self.video_files: list[Path] = []
+        self._segments: list[list[VideoSegment]] = []
+        file_ids: dict[Path, int] = {}
+        for ep in range(self.num_episodes):
+            segments = []
+            for cam in self.cameras:
+                path, start = dataset.video_location(ep, cam)
+                if path not in file_ids:
+                    file_ids[path] = len(self.video_files)
+                    self.video_files.append(path)
+                segments.append(VideoSegment(cam, file_ids[path], start, start + self.lengths[ep] / self.fps))
+            self._segments.append(segments)
+        self.suggestions = self._suggest(template) if template else {}
+        with self._lock:
+            on_disk = ConceptAnnotations.load(self.root, num_episodes=self.num_episodes)
+            if on_disk is None or on_disk.to_dict() != annotations.to_dict():
+                annotations.save(self.root)  # a new or re-homed schema is stored before the first pick
+        self._info_version = _digest(self.root / INFO_PATH)
+
+    @classmethod
+    def open(cls, root: str | Path, annotations: ConceptAnnotations | None, template: str | None = None):
+        """``annotations`` None: the dataset's own ``meta/concepts.json`` (which must then exist)."""
+        dataset = LeRobotDataset(root, check_videos=False)
+        annotations = annotations if annotations is not None else dataset.concepts
+        if annotations is None:
+            raise ValueError(
+                f"{dataset.root / CONCEPTS_PATH}: no concept schema to annotate with; give --schema FILE, "
+                "--class NAME=V1,V2,... or a --template whose values define it"
+            )
+        return cls(dataset, annotations, template)
+
+    # --- suggestions ------------------------------------------------------------------------------
+    def _suggest(self, template: str) -> dict[int, dict[str, str]]:
+        """Template values that are valid schema values, per episode (the rest cannot be picked)."""
+        found, _unmatched = assignments_from_template(self.tasks, template)
+        out: dict[int, dict[str, str]] = {}
+        for ep, values in canonicalise_case(found, self.schema).items():
+            valid = {k: v for k, v in values.items() if k in self.schema.names and v in self.schema[k].values}
+            if valid:
+                out[ep] = valid
+        return out
+
+    # --- reads ------------------------------------------------------------------------------------
+    @property
+    def concepts_path(self) -> Path:
+        return self.root / CONCEPTS_PATH
+
+    def _read(self) -> tuple[str, ConceptAnnotations]:
+        """The file's version (digest of the bytes parsed) and its annotations."""
+        try:
+            raw = self.concepts_path.read_bytes()
+        except FileNotFoundError:
+            raise ConflictError(f"{self.concepts_path} was deleted by another process; restart the annotator") from None
+        try:
+            data = json.loads(raw)
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            raise ConflictError(f"{self.concepts_path}: another process left invalid JSON ({err})") from None
+        try:
+            ann = ConceptAnnotations.from_dict(data, num_episodes=self.num_episodes, where=str(self.concepts_path))
+        except ValueError as err:
+            raise ConflictError(f"{err} (written by another process); fix the file and reload") from None
+        if ann.schema != self.schema:
+            raise ConflictError(
+                f"{self.concepts_path}: its concept schema was changed by another process "
+                f"(now {ann.schema.names}); restart the annotator"
+            )
+        return _digest_bytes(raw), ann
+
+    def _check_dataset(self) -> None:
+        if _digest(self.root / INFO_PATH) != self._info_version:
+            raise ConflictError(
+                f"{self.root / INFO_PATH} changed on disk (episodes added or rewritten); restart the annotator"
+            )
+
+    def _check_episode(self, episode: int) -> int:
+        if not 0 <= int(episode) < self.num_episodes:
+            raise IndexError(f"episode {episode} does not exist (dataset has episodes 0..{self.num_episodes - 1})")
+        return int(episode)
+
+    def _summary(self, ep: int, ann: ConceptAnnotations) -> dict:
+        values = ann.get(ep)
+        return {
+            "index": ep,
+            "task": self.tasks[ep],
+            "length": self.lengths[ep],
+            "state": episode_state(values, len(self.schema)),
+            "values": values,
+            "suggestion": self.suggestions.get(ep, {}),
+        }
+
+    def overview(self) -> dict:
+        """The whole dataset: schema, version, coverage and every episode's summary."""
+        with self._lock:
+            self._check_dataset()
+            version, ann = self._read()
+        return {
+            "name": self.name,
+            "root": str(self.root),
+            "fps": self.fps,
+            "cameras": self.cameras,
+            "schema": self.schema.to_list(),
+            "template": self.template,
+            "version": version,
+            "coverage": ann.coverage(self.num_episodes),
+            "episodes": [self._summary(ep, ann) for ep in range(self.num_episodes)],
+        }
+
+    def episode(self, episode: int) -> dict:
+        """One episode's summary plus its video segments (URLs point at :meth:`video_file` ids)."""
+        ep = self._check_episode(episode)
+        with self._lock:
+            self._check_dataset()
+            version, ann = self._read()
+        return {
+            **self._summary(ep, ann),
+            "duration": self.lengths[ep] / self.fps,
+            "videos": [
+                {"camera": s.camera, "url": f"/videos/{s.file_id}", "start": s.start, "end": s.end}
+                for s in self._segments[ep]
+            ],
+            "version": version,
+        }
+
+    def video_file(self, file_id: int) -> Path:
+        if not 0 <= int(file_id) < len(self.video_files):
+            raise IndexError(f"video {file_id} does not exist")
+        return self.video_files[int(file_id)]
+
+    # --- writes -----------------------------------------------------------------------------------
+    def set_values(self, episode: int, values: Mapping[str, str | None], version: str) -> dict:
+        """Apply ``{class: value name, or None for unknown}`` to one episode if ``version`` is current.
+
+        Raises :class:`ConflictError` when the file changed since ``version`` was read, ``ValueError``
+        (class and value named) for anything the schema rejects; neither writes anything.
+        """
+        ep = self._check_episode(episode)
+        if not isinstance(values, Mapping) or not values:
+            raise ValueError("expected 'values': an object of concept class → value name (or null for unknown)")
+        with self._lock:
+            self._check_dataset()
+            current, ann = self._read()
+            if version != current:
+                raise ConflictError(
+                    f"{self.concepts_path} changed on disk since this page read it (another process or tab "
+                    "wrote it); your change was not saved: reload to see the file as it is now"
+                )
+            ann.set(ep, values)
+            ann.save(self.root)
+            new_version = _digest_bytes(json_bytes(ann.to_dict()))  # what this save wrote, not a later writer's
+        return {
+            "episode": self._summary(ep, ann),
+            "version": new_version,
+            "coverage": ann.coverage(self.num_episodes),
+        }
+
+
+__all__ = ["AnnotationStore", "ConflictError", "VideoSegment", "episode_state"]

@@ -1,0 +1,225 @@
+"""The annotation page's JSON API and video route, against small datasets on disk."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import time
+import urllib.request
+
+import pytest
+from starlette.testclient import TestClient
+
+from conceptact.annotator.app import bind, create_app
+from conceptact.annotator.store import AnnotationStore
+from conceptact.cli.main import main
+from conceptact.data import LeRobotDataset
+from conceptact.data.annotate import parse_schema
+from conceptact.data.concepts_io import ConceptAnnotations
+from conceptact.data.format import CONCEPTS_PATH, INFO_PATH
+from tests.annotator.conftest import TEMPLATE
+from tests.data.conftest import make_dataset
+
+
+def digest(path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:20]
+
+
+@pytest.fixture
+def client(store) -> TestClient:
+    return TestClient(create_app(store))
+
+
+def test_list_reports_schema_states_coverage_and_version(client, annotated):
+    data = client.get("/api/dataset").json()
+    assert [c["name"] for c in data["schema"]] == ["shape", "color"]
+    assert data["schema"][0]["values"] == ["cube", "cylinder", "rectangle"]
+    assert data["version"] == digest(annotated / CONCEPTS_PATH)
+    assert [e["state"] for e in data["episodes"]] == ["complete", "complete", "none"]
+    assert data["episodes"][1]["values"] == {"shape": "cylinder", "color": "green"}
+    assert data["episodes"][1]["task"] == "Pick up the green cylinder"
+    assert [e["length"] for e in data["episodes"]] == [30, 40, 25]
+    assert data["coverage"]["complete"] == 2 and data["coverage"]["none"] == 1
+    assert data["cameras"] == ["observation.images.scene", "observation.images.wrist"]
+
+
+def test_get_gives_each_cameras_window_inside_the_shared_file(client, annotated):
+    ds = LeRobotDataset(annotated, check_videos=False)
+    ep = client.get("/api/episodes/1").json()
+    assert ep["duration"] == pytest.approx(4.0)
+    assert [v["camera"] for v in ep["videos"]] == ds.camera_keys
+    for video in ep["videos"]:
+        path, start = ds.video_location(1, video["camera"])
+        assert video["start"] == pytest.approx(start) and start == pytest.approx(3.0)  # after episode 0's 30 frames
+        assert video["end"] == pytest.approx(start + 4.0)
+        whole = client.get(video["url"])
+        assert whole.status_code == 200 and whole.content == path.read_bytes()
+        part = client.get(video["url"], headers={"Range": "bytes=100-199"})  # what a seeking <video> asks
+        assert part.status_code == 206 and part.content == path.read_bytes()[100:200]
+        assert part.headers["content-type"] == "video/mp4"
+    assert client.get("/videos/99").status_code == 404
+
+
+def test_set_saves_atomically_with_backup_and_new_version(client, annotated):
+    path = annotated / CONCEPTS_PATH
+    before = path.read_bytes()
+    version = client.get("/api/dataset").json()["version"]
+    r = client.put("/api/episodes/2", json={"values": {"color": "blue"}, "version": version})
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["episode"]["state"] == "partial" and body["episode"]["values"] == {"color": "blue"}
+    assert body["version"] == digest(path) != version
+    assert body["coverage"]["partial"] == 1
+    assert ConceptAnnotations.load(annotated).get(2) == {"color": "blue"}
+    assert path.with_name("concepts.json.bak").read_bytes() == before
+    # null marks a class unknown (removes it); the next write carries the version the last one returned
+    r = client.put("/api/episodes/1", json={"values": {"shape": None}, "version": body["version"]})
+    assert r.status_code == 200, r.text
+    assert ConceptAnnotations.load(annotated).get(1) == {"color": "green"}
+    assert client.get("/api/episodes/1").json()["state"] == "partial"
+
+
+@pytest.mark.parametrize(
+    ("values", "needle"),
+    [
+        ({"color": "purple"}, "'purple'"),
+        ({"colour": "red"}, "'colour'"),
+        ({}, "values"),
+        ("red", "values"),
+    ],
+)
+def test_bad_values_are_400_naming_them_and_write_nothing(client, annotated, values, needle):
+    path = annotated / CONCEPTS_PATH
+    before = path.read_bytes()
+    version = client.get("/api/dataset").json()["version"]
+    r = client.put("/api/episodes/2", json={"values": values, "version": version})
+    assert r.status_code == 400
+    assert needle in r.json()["error"]
+    assert path.read_bytes() == before
+    assert not path.with_name("concepts.json.bak").exists()
+
+
+def test_missing_episode_and_bad_bodies(client):
+    version = client.get("/api/dataset").json()["version"]
+    assert client.get("/api/episodes/3").status_code == 404
+    assert "0..2" in client.get("/api/episodes/3").json()["error"]
+    assert client.get("/api/episodes/x").status_code == 404
+    assert client.put("/api/episodes/7", json={"values": {"color": "red"}, "version": version}).status_code == 404
+    assert client.put("/api/episodes/0", content=b"{not json").status_code == 400
+    assert client.put("/api/episodes/0", json={"values": {"color": "red"}}).status_code == 400
+
+
+def test_file_changed_by_another_process_is_a_409_and_keeps_its_content(client, annotated):
+    path = annotated / CONCEPTS_PATH
+    version = client.get("/api/dataset").json()["version"]
+    other = ConceptAnnotations.load(annotated, num_episodes=3)  # e.g. `conceptact annotate --file` meanwhile
+    other.set(2, {"shape": "cube"})
+    other.save(annotated)
+    theirs = path.read_bytes()
+    r = client.put("/api/episodes/2", json={"values": {"shape": "rectangle"}, "version": version})
+    assert r.status_code == 409 and r.json()["conflict"] is True
+    assert "changed on disk" in r.json()["error"] and "not saved" in r.json()["error"]
+    assert path.read_bytes() == theirs
+    # after a reload the page sees their value and may change it
+    fresh = client.get("/api/dataset").json()
+    assert fresh["episodes"][2]["values"] == {"shape": "cube"}
+    r = client.put("/api/episodes/2", json={"values": {"shape": "rectangle"}, "version": fresh["version"]})
+    assert r.status_code == 200
+    # a second tab still holding the first version is refused too
+    assert client.put("/api/episodes/0", json={"values": {"color": "red"}, "version": version}).status_code == 409
+
+
+def test_dataset_rewritten_on_disk_is_a_409(client, annotated):
+    info = annotated / INFO_PATH
+    data = json.loads(info.read_text())
+    data["robot_type"] = "so101"
+    info.write_text(json.dumps(data))
+    r = client.get("/api/dataset")
+    assert r.status_code == 409 and "info.json changed on disk" in r.json()["error"]
+    version = digest(annotated / CONCEPTS_PATH)
+    assert client.put("/api/episodes/2", json={"values": {"shape": "cube"}, "version": version}).status_code == 409
+
+
+def test_schema_changed_or_file_broken_by_another_process_is_a_409(client, annotated):
+    path = annotated / CONCEPTS_PATH
+    original = json.loads(path.read_text())
+    path.write_text("{broken")
+    r = client.get("/api/dataset")
+    assert r.status_code == 409 and "invalid JSON" in r.json()["error"]
+    original["schema"].append({"name": "target", "values": ["A", "B"]})
+    path.write_text(json.dumps(original))
+    r = client.get("/api/episodes/0")
+    assert r.status_code == 409 and "schema was changed" in r.json()["error"]
+
+
+def test_template_values_are_suggestions_not_writes(tmp_path):
+    root = make_dataset(tmp_path / "sort", lengths=(5, 5, 5), concepts=False)
+    schema = parse_schema(class_specs=["color=red,green,blue", "shape=cube,cylinder,rectangle"])
+    store = AnnotationStore.open(root, ConceptAnnotations(schema, num_episodes=3), template=TEMPLATE)
+    data = TestClient(create_app(store)).get("/api/dataset").json()
+    assert [e["suggestion"] for e in data["episodes"]] == [
+        {"color": "red", "shape": "cube"},
+        {"color": "green", "shape": "cylinder"},
+        {"color": "blue", "shape": "rectangle"},
+    ]
+    assert all(e["state"] == "none" for e in data["episodes"])
+    assert ConceptAnnotations.load(root).episodes == []  # the schema is stored, no value is
+
+
+def test_page_and_its_assets_are_served(client):
+    page = client.get("/")
+    assert page.status_code == 200 and 'src="/static/annotator.js"' in page.text
+    assert "pick(" in client.get("/static/annotator.js").text
+    assert client.get("/static/annotator.css").status_code == 200
+
+
+# --- the CLI -----------------------------------------------------------------------------------------------------
+def test_cli_web_refuses_without_schema_and_with_other_sources(tmp_path, capsys):
+    root = make_dataset(tmp_path / "sort", lengths=(3,), concepts=False)
+    assert main(["annotate", str(root), "--web", "--port", "0"]) == 2
+    assert "no concept schema" in capsys.readouterr().err
+    assert main(["annotate", str(root), "--web", "--interactive"]) == 2
+    assert "cannot be combined" in capsys.readouterr().err
+    assert main(["annotate", str(root)]) == 2
+    assert "--web" in capsys.readouterr().err
+    assert main(["annotate", str(root), "--web", "--template", "Pick up the {colour} {shape}", "--class", "x=a,b"]) == 2
+    assert "placeholder(s) ['colour', 'shape']" in capsys.readouterr().err
+
+
+def test_cli_web_refuses_a_port_in_use(annotated, capsys):
+    sock = bind("127.0.0.1", 0)
+    try:
+        port = sock.getsockname()[1]
+        assert main(["annotate", str(annotated), "--web", "--port", str(port)]) == 2
+        err = capsys.readouterr().err
+        assert f"127.0.0.1:{port}" in err and "--port" in err
+    finally:
+        sock.close()
+
+
+def test_cli_web_serves_the_dataset(tmp_path):
+    """`conceptact annotate DS --web --template T` in its own process: schema inferred, URL printed, API live."""
+    root = make_dataset(tmp_path / "sort", lengths=(4, 4, 4), concepts=False)
+    cmd = [sys.executable, "-m", "conceptact.cli.main", "annotate", str(root), "--web", "--port", "0"]
+    proc = subprocess.Popen(
+        [*cmd, "--template", TEMPLATE], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ
+    )
+    try:
+        line = proc.stdout.readline()
+        assert "at http://127.0.0.1:" in line, line + proc.stdout.read()
+        url = line.split(" at ")[1].split()[0]
+        for _ in range(100):
+            try:
+                data = json.load(urllib.request.urlopen(url + "api/dataset", timeout=5))
+                break
+            except OSError:
+                time.sleep(0.05)
+        assert [c["name"] for c in data["schema"]] == ["color", "shape"]
+        assert data["episodes"][1]["suggestion"] == {"color": "green", "shape": "cylinder"}
+        assert ConceptAnnotations.load(root).schema.names == ["color", "shape"]
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)

@@ -1,0 +1,173 @@
+"""The annotation page in a real browser: Debian's Chromium, headless, driven by Playwright.
+
+`make browser` (run by `make test`) installs Chromium where it can; without one this module skips and
+says so.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import pytest
+
+from conceptact.annotator.store import AnnotationStore
+from conceptact.data.annotate import parse_schema
+from conceptact.data.concepts_io import ConceptAnnotations
+from conceptact.data.format import CONCEPTS_PATH
+from tests.annotator.conftest import running_server
+from tests.data.conftest import make_dataset
+
+playwright = pytest.importorskip(
+    "playwright.sync_api", reason="playwright is a dev dependency: pip install -e '.[dev]'"
+)
+
+CHROMIUM = os.environ.get("CONCEPTACT_CHROMIUM") or next(
+    (p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None
+)
+pytestmark = pytest.mark.skipif(
+    CHROMIUM is None,
+    reason="no Chromium on this machine: `make browser` installs Debian's chromium (needs apt-get as root or "
+    "passwordless sudo); or set CONCEPTACT_CHROMIUM to a Chromium binary",
+)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with playwright.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(browser):
+    page = browser.new_page(viewport={"width": 1280, "height": 720})
+    errors: list[str] = []
+    page.on("pageerror", lambda err: errors.append(str(err)))
+    yield page
+    page.close()
+    assert not errors, f"uncaught errors in the page: {errors}"
+
+
+def saved(page) -> None:
+    """Wait until every pick sent so far has been answered by the server."""
+    page.wait_for_function("document.body.dataset.pending === '0'", timeout=10_000)
+
+
+def video_state(page) -> list[dict]:
+    return page.evaluate(
+        "[...document.querySelectorAll('#videos video')].map(v => ({camera: v.dataset.camera, "
+        "duration: v.duration, time: v.currentTime, ready: v.readyState, error: v.error && v.error.code}))"
+    )
+
+
+@pytest.mark.parametrize("codec", ["av1", "h264"])
+def test_page_plays_videos_and_saves_keyboard_picks(tmp_path, page, codec):
+    root = make_dataset(tmp_path / "sort", lengths=(30, 40, 25), concepts=False, codec=codec)
+    schema_classes = ["color=red,green,blue", "shape=cube,cylinder,rectangle"]
+    ann = ConceptAnnotations(parse_schema(class_specs=schema_classes), num_episodes=3)
+    store = AnnotationStore.open(root, ann)
+    with running_server(store) as url:
+        page.goto(url)
+        page.wait_for_selector("#episode-index:has-text('0')")
+        # the first episode's videos play: a positive duration, and time moves inside episode 0's window
+        page.wait_for_function(
+            "[...document.querySelectorAll('#videos video')].every(v => v.readyState >= 2 && v.currentTime > 0.3)",
+            timeout=15_000,
+        )
+        videos = video_state(page)
+        assert [v["camera"] for v in videos] == store.cameras
+        for v in videos:
+            assert v["error"] is None and v["duration"] > 0
+            assert 0.3 < v["time"] <= 3.0 + 0.05  # episode 0 is [0, 3) s of the shared file
+        first = videos[0]["time"]
+        page.wait_for_function(f"document.querySelector('#videos video').currentTime != {first}", timeout=5_000)
+
+        # episode 0: 2 → color green, 3 → shape rectangle
+        page.keyboard.press("2")
+        page.keyboard.press("3")
+        saved(page)
+        assert page.inner_text("#episode-state") == "complete"
+        # → episode 1, whose videos seek into the same files at 3 s
+        page.keyboard.press("ArrowRight")
+        page.wait_for_selector("#episode-index:has-text('1')")
+        page.wait_for_function(
+            "[...document.querySelectorAll('#videos video')].every(v => v.currentTime >= 3.0 && v.currentTime <= 7.05)",
+            timeout=10_000,
+        )
+        # 1 → color red, 2 → shape cylinder, ↑ back to color, u → color unknown
+        page.keyboard.press("1")
+        page.keyboard.press("2")
+        page.keyboard.press("ArrowUp")
+        page.keyboard.press("u")
+        saved(page)
+        assert page.inner_text("#episode-state") == "partial"
+        assert page.inner_text("#coverage").startswith("1/3 complete · 1 partial · 1 none")
+
+        on_disk = ConceptAnnotations.load(root)
+        assert on_disk.get(0) == {"color": "green", "shape": "rectangle"}
+        assert on_disk.get(1) == {"shape": "cylinder"}
+        assert on_disk.get(2) == {}
+        assert page.get_attribute("#episode-list li[data-episode='0']", "data-state") == "complete"
+
+        # ← back to episode 0: the page shows what was saved
+        page.keyboard.press("ArrowLeft")
+        page.wait_for_selector("#episode-index:has-text('0')")
+        assert page.inner_text(".concept[data-class='color'] button.chosen") == "2green"
+        page.screenshot(path=str(tmp_path / "page.png"))
+        assert (tmp_path / "page.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_page_shows_a_conflict_and_saves_nothing_over_it(tmp_path, page):
+    root = make_dataset(tmp_path / "sort", lengths=(10, 10, 10))
+    store = AnnotationStore.open(root, None)
+    with running_server(store) as url:
+        page.goto(url)
+        page.wait_for_selector("#episode-index:has-text('2')")  # the first episode left to do
+        other = ConceptAnnotations.load(root, num_episodes=3)  # another process writes meanwhile
+        other.set(2, {"color": "red"})
+        other.save(root)
+        theirs = (root / CONCEPTS_PATH).read_bytes()
+        page.keyboard.press("1")
+        saved(page)
+        assert page.is_visible("#error")
+        assert "changed on disk" in page.inner_text("#error-text")
+        assert (root / CONCEPTS_PATH).read_bytes() == theirs
+        assert page.inner_text("#save-status") == "not saved"
+        # reloading shows their value; a pick then saves
+        page.click("#reload")
+        page.wait_for_selector(".concept[data-class='color'] button.chosen:has-text('red')")
+        # this schema is (shape, color): the highlight starts on shape, the first class left to do
+        page.keyboard.press("3")
+        saved(page)
+        assert ConceptAnnotations.load(root).get(2) == {"color": "red", "shape": "rectangle"}
+        page.keyboard.press("ArrowDown")  # past the last class: stays on color
+        page.keyboard.press("2")
+        saved(page)
+        assert ConceptAnnotations.load(root).get(2) == {"color": "green", "shape": "rectangle"}
+        assert not page.is_visible("#error")
+
+
+def test_template_suggestions_are_accepted_with_enter(tmp_path, page):
+    root = make_dataset(tmp_path / "sort", lengths=(10, 10, 10), concepts=False)
+    schema = parse_schema(class_specs=["color=red,green,blue", "shape=cube,cylinder,rectangle"])
+    store = AnnotationStore.open(
+        root, ConceptAnnotations(schema, num_episodes=3), template="Pick up the {color} {shape}"
+    )
+    with running_server(store) as url:
+        page.goto(url)
+        page.wait_for_selector("#episode-index:has-text('0')")
+        assert page.inner_text(".concept[data-class='shape'] button.suggested") == "1cube"
+        assert page.is_visible("#suggestion-hint")
+        assert ConceptAnnotations.load(root).get(0) == {}  # shown, not saved
+        page.keyboard.press("Enter")
+        saved(page)
+        assert ConceptAnnotations.load(root).get(0) == {"color": "red", "shape": "cube"}
+        assert not page.is_visible("#suggestion-hint")
+        # the filter hides finished episodes (except the one on screen); n jumps to the next to do
+        page.select_option("#state-filter", "todo")
+        page.keyboard.press("n")
+        page.wait_for_selector("#episode-index:has-text('1')")
+        shown = page.eval_on_selector_all("#episode-list li", "els => els.map(e => e.dataset.episode)")
+        assert shown == ["1", "2"]
