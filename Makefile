@@ -19,8 +19,8 @@ demo: $(STAMP)
 	$(BIN)/conceptact demo
 
 test: $(STAMP) browser
-	$(BIN)/ruff check src tests benchmarks plugins
-	$(BIN)/ruff format --check src tests benchmarks plugins
+	$(BIN)/ruff check src tests benchmarks plugins docs
+	$(BIN)/ruff format --check src tests benchmarks plugins docs
 	$(BIN)/python -m pytest -q
 	$(MAKE) test-lerobot-plugin
 
@@ -39,8 +39,8 @@ browser:
 	else echo "no Chromium, and no apt-get as root or passwordless sudo to install it: the browser test will be skipped"; fi
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks plugins
-	$(BIN)/ruff format --check src tests benchmarks plugins
+	$(BIN)/ruff check src tests benchmarks plugins docs
+	$(BIN)/ruff format --check src tests benchmarks plugins docs
 
 # LeRobot, for the speed comparison only (benchmarks/bench_vs_lerobot.py): its own Python 3.12 venv, never a
 # dependency of the package. It pulls its own torch (< 2.12) from the package registry: a few minutes.
@@ -57,7 +57,8 @@ $(LEROBOT_VENV)/.installed:
 lerobot-venv: $(LEROBOT_VENV)/.installed
 
 # The LeRobot plugin (plugins/lerobot_policy_conceptact) inside the LeRobot a new user gets (0.6.1: Python 3.12,
-# its own torch), with this package and the plugin installed editable; tests/lerobot_plugin runs there.
+# its own torch), with this package and the plugin installed editable; tests/lerobot_plugin runs there
+# (playwright: the annotation page on a dataset LeRobot wrote, in Chromium).
 PLUGIN_LEROBOT ?= 0.6.1
 PLUGIN_VENV := .venv-lerobot-$(PLUGIN_LEROBOT)
 PLUGIN_STAMP := $(PLUGIN_VENV)/.plugin-installed
@@ -65,7 +66,7 @@ PLUGIN_STAMP := $(PLUGIN_VENV)/.plugin-installed
 $(PLUGIN_STAMP): pyproject.toml plugins/lerobot_policy_conceptact/pyproject.toml
 	test -x $(PLUGIN_VENV)/bin/python || $(LEROBOT_PYTHON) -m venv $(PLUGIN_VENV)
 	$(PLUGIN_VENV)/bin/python -m pip install --quiet 'lerobot[dataset,training]==$(PLUGIN_LEROBOT)' 'pytest>=8,<10' \
-		-e '.[language]' -e plugins/lerobot_policy_conceptact
+		'playwright>=1.45,<2' -e '.[language]' -e plugins/lerobot_policy_conceptact
 	touch $@
 
 test-lerobot-plugin: $(PLUGIN_STAMP)

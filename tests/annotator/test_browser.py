@@ -6,60 +6,37 @@ says so.
 
 from __future__ import annotations
 
-import os
-import shutil
-
 import pytest
 
 from conceptact.annotator.store import AnnotationStore
 from conceptact.data.annotate import parse_schema
 from conceptact.data.concepts_io import ConceptAnnotations
 from conceptact.data.format import CONCEPTS_PATH
+from tests.annotator.browser import launch, needs_chromium, open_page, saved, wait_playing
 from tests.annotator.conftest import running_server
 from tests.data.conftest import make_dataset
 
 playwright = pytest.importorskip(
     "playwright.sync_api", reason="playwright is a dev dependency: pip install -e '.[dev]'"
 )
-
-CHROMIUM = os.environ.get("CONCEPTACT_CHROMIUM") or next(
-    (p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None
-)
-pytestmark = pytest.mark.skipif(
-    CHROMIUM is None,
-    reason="no Chromium on this machine: `make browser` installs Debian's chromium (needs apt-get as root or "
-    "passwordless sudo); or set CONCEPTACT_CHROMIUM to a Chromium binary",
-)
+pytestmark = needs_chromium
 
 
 @pytest.fixture(scope="module")
 def browser():
     with playwright.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, headless=True)
+        b = launch(p)
         yield b
         b.close()
 
 
 @pytest.fixture
 def page(browser):
-    page = browser.new_page(viewport={"width": 1280, "height": 720})
     errors: list[str] = []
-    page.on("pageerror", lambda err: errors.append(str(err)))
+    page = open_page(browser, errors)
     yield page
     page.close()
     assert not errors, f"uncaught errors in the page: {errors}"
-
-
-def saved(page) -> None:
-    """Wait until every pick sent so far has been answered by the server."""
-    page.wait_for_function("document.body.dataset.pending === '0'", timeout=10_000)
-
-
-def video_state(page) -> list[dict]:
-    return page.evaluate(
-        "[...document.querySelectorAll('#videos video')].map(v => ({camera: v.dataset.camera, "
-        "duration: v.duration, time: v.currentTime, ready: v.readyState, error: v.error && v.error.code}))"
-    )
 
 
 @pytest.mark.parametrize("codec", ["av1", "h264"])
@@ -72,17 +49,9 @@ def test_page_plays_videos_and_saves_keyboard_picks(tmp_path, page, codec):
         page.goto(url)
         page.wait_for_selector("#episode-index:has-text('0')")
         # the first episode's videos play: a positive duration, and time moves inside episode 0's window
-        page.wait_for_function(
-            "[...document.querySelectorAll('#videos video')].every(v => v.readyState >= 2 && v.currentTime > 0.3)",
-            timeout=15_000,
-        )
-        videos = video_state(page)
+        videos = wait_playing(page, 0.0, 3.0)  # episode 0 is [0, 3) s of the shared file
         assert [v["camera"] for v in videos] == store.cameras
-        for v in videos:
-            assert v["error"] is None and v["duration"] > 0
-            assert 0.3 < v["time"] <= 3.0 + 0.05  # episode 0 is [0, 3) s of the shared file
-        first = videos[0]["time"]
-        page.wait_for_function(f"document.querySelector('#videos video').currentTime != {first}", timeout=5_000)
+        assert all(v["error"] is None and v["duration"] > 0 for v in videos)
 
         # episode 0: 2 → color green, 3 → shape rectangle
         page.keyboard.press("2")
@@ -92,10 +61,7 @@ def test_page_plays_videos_and_saves_keyboard_picks(tmp_path, page, codec):
         # → episode 1, whose videos seek into the same files at 3 s
         page.keyboard.press("ArrowRight")
         page.wait_for_selector("#episode-index:has-text('1')")
-        page.wait_for_function(
-            "[...document.querySelectorAll('#videos video')].every(v => v.currentTime >= 3.0 && v.currentTime <= 7.05)",
-            timeout=10_000,
-        )
+        wait_playing(page, 3.0, 7.0)
         # 1 → color red, 2 → shape cylinder, ↑ back to color, u → color unknown
         page.keyboard.press("1")
         page.keyboard.press("2")

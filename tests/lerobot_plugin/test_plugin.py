@@ -110,8 +110,9 @@ def test_conceptact_eval_scores_the_lerobot_output(trained, tmp_path):
     assert result["n_episodes"] == 1 and set(result["concept_accuracy"]) == {"shape", "color", "location", "target"}
 
 
-def test_a_lerobot_recorded_dataset_trains_through_the_task_string_fallback(dataset, tmp_path):
-    """Frames rewritten by LeRobot's own writer, task strings in the authors' format, no concepts.json."""
+@pytest.fixture(scope="module")
+def recorded(dataset, tmp_path_factory) -> Path:
+    """The demonstrations rewritten frame by frame by LeRobot's own writer: the authors' task strings, no concepts."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset as LeRobotWriter
 
     from conceptact.data import LeRobotDataset
@@ -122,7 +123,7 @@ def test_a_lerobot_recorded_dataset_trains_through_the_task_string_fallback(data
         for k, f in ours.features.items()
         if k.startswith("observation.") or k == "action"
     }
-    root = tmp_path / "recorded"
+    root = tmp_path_factory.mktemp("plugin") / "recorded"
     writer = LeRobotWriter.create("local/recorded", fps=ours.fps, features=features, root=root, use_videos=True)
     for ep in range(ours.num_episodes):
         task = AUTHORS.format(**ours.concepts.get(ep))  # "Grasping Color: green Shape: cube Location: 1 …"
@@ -134,11 +135,74 @@ def test_a_lerobot_recorded_dataset_trains_through_the_task_string_fallback(data
         writer.save_episode()
     writer.finalize()
     assert not (root / "meta" / "concepts.json").exists()
-    logs = lerobot_train(root, tmp_path / "out", steps=8)
+    return root
+
+
+def test_a_lerobot_recorded_dataset_trains_through_the_task_string_fallback(recorded, tmp_path):
+    logs = lerobot_train(recorded, tmp_path / "out", steps=8)
     assert logs and all(r["concept_loss"] > 0 for r in logs)
     saved = json.loads((tmp_path / "out" / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text())
     assert sorted(saved["concept_schema"]) == ["color", "location", "shape", "target"]  # the template's fields
     assert sorted(saved["concept_schema"]["target"]) == ["A", "B"]  # the values the task strings name
+
+
+def test_the_annotation_page_plays_and_annotates_a_dataset_lerobot_wrote(recorded, tmp_path):
+    """`conceptact annotate --web --template` on LeRobot's own files: its episode windows, its codec, in Chromium."""
+    import shutil
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+
+    from conceptact.annotator.store import AnnotationStore
+    from conceptact.data.annotate import assignments_from_template
+    from conceptact.data.concepts_io import ConceptAnnotations, schema_from_values
+    from conceptact.data.video import probe_video
+    from tests.annotator.browser import CHROMIUM, NO_CHROMIUM, launch, open_page, saved, wait_playing
+    from tests.annotator.conftest import running_server
+
+    root = tmp_path / "recorded"
+    shutil.copytree(recorded, root)
+    meta = LeRobotDatasetMetadata("local/recorded", root=root)
+    found, unmatched = assignments_from_template(
+        [meta.episodes[ep]["tasks"][0] for ep in range(meta.total_episodes)], AUTHORS
+    )
+    assert not unmatched
+    schema = schema_from_values(found.values(), ["color", "shape", "location", "target"])
+    store = AnnotationStore.open(root, ConceptAnnotations(schema, num_episodes=meta.total_episodes), template=AUTHORS)
+    assert store.suggestions == found  # every task string parsed into its four values
+    for ep in range(meta.total_episodes):
+        for cam, segment in zip(meta.video_keys, store.episode(ep)["videos"], strict=True):
+            assert segment["camera"] == cam
+            assert segment["start"] == pytest.approx(meta.episodes[ep][f"videos/{cam}/from_timestamp"])
+            assert segment["end"] == pytest.approx(meta.episodes[ep][f"videos/{cam}/to_timestamp"], abs=1 / meta.fps)
+    codecs = {probe_video(p)["codec"] for p in store.video_files}
+    assert codecs <= {"av1", "h264"}, codecs
+
+    if CHROMIUM is None:
+        pytest.skip(NO_CHROMIUM)
+    from playwright.sync_api import sync_playwright
+
+    errors: list[str] = []
+    with running_server(store) as url, sync_playwright() as p:
+        browser = launch(p)
+        page = open_page(browser, errors)
+        page.goto(url)
+        page.wait_for_selector("#episode-index:has-text('0')")
+        first = store.episode(0)["videos"][0]
+        videos = wait_playing(page, first["start"], first["end"])
+        assert all(v["duration"] > 0 and v["error"] is None for v in videos)
+        page.keyboard.press("Enter")  # accept the task string's values
+        saved(page)
+        page.keyboard.press("ArrowRight")
+        page.wait_for_selector("#episode-index:has-text('1')")
+        second = store.episode(1)["videos"][0]
+        wait_playing(page, second["start"], second["end"])
+        page.keyboard.press("2")  # color: the second value, whatever the suggestion says
+        saved(page)
+        browser.close()
+    assert not errors
+    on_disk = ConceptAnnotations.load(root)
+    assert on_disk.get(0) == found[0]
+    assert on_disk.get(1) == {"color": schema["color"].values[1]}
 
 
 def test_a_concept_policy_without_concepts_or_matching_tasks_fails_clearly(dataset, tmp_path):

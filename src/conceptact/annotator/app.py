@@ -19,6 +19,7 @@ import socket
 from pathlib import Path
 
 from starlette.applications import Starlette
+from starlette.concurrency import run_in_threadpool
 from starlette.requests import Request
 from starlette.responses import FileResponse, JSONResponse, Response
 from starlette.routing import Mount, Route
@@ -52,31 +53,36 @@ def create_app(store: AnnotationStore) -> Starlette:
         except (ConflictError, ValueError) as err:
             return _error(409, str(err), conflict=True)
 
-    async def episode(request: Request) -> Response:
+    def get_episode(request: Request) -> Response:
         ep = _episode_number(request)
         if isinstance(ep, Response):
             return ep
-        if request.method == "GET":
-            try:
-                return JSONResponse(store.episode(ep))
-            except IndexError as err:
-                return _error(404, str(err))
-            except (ConflictError, ValueError) as err:
-                return _error(409, str(err), conflict=True)
+        try:
+            return JSONResponse(store.episode(ep))
+        except IndexError as err:
+            return _error(404, str(err))
+        except (ConflictError, ValueError) as err:
+            return _error(409, str(err), conflict=True)
+
+    async def put_episode(request: Request) -> Response:
+        ep = _episode_number(request)
+        if isinstance(ep, Response):
+            return ep
         try:
             body = await request.json()
         except ValueError:
             return _error(400, "request body must be JSON {'values': {...}, 'version': ...}")
         if not isinstance(body, dict) or "version" not in body:
             return _error(400, "request body must be an object with 'values' and 'version'")
-        try:
-            return JSONResponse(store.set_values(ep, body.get("values"), str(body["version"])))
+        try:  # file I/O under the store's lock: off the event loop, which keeps streaming video
+            result = await run_in_threadpool(store.set_values, ep, body.get("values"), str(body["version"]))
         except IndexError as err:
             return _error(404, str(err))
         except ConflictError as err:
             return _error(409, str(err), conflict=True)
         except ValueError as err:
             return _error(400, f"episode {ep}: {err}")
+        return JSONResponse(result)
 
     def video(request: Request) -> Response:
         try:
@@ -91,7 +97,8 @@ def create_app(store: AnnotationStore) -> Starlette:
         routes=[
             Route("/", page),
             Route("/api/dataset", dataset),
-            Route("/api/episodes/{episode}", episode, methods=["GET", "PUT"]),
+            Route("/api/episodes/{episode}", get_episode, methods=["GET"]),
+            Route("/api/episodes/{episode}", put_episode, methods=["PUT"]),
             Route("/videos/{file_id:int}", video),
             Mount("/static", StaticFiles(directory=STATIC_DIR), name="static"),
         ]

@@ -146,6 +146,8 @@ def _serve(ds: LeRobotDataset, args, ann: ConceptAnnotations | None) -> int:
         f"{cov['none']} none) at {url}\nsaving to {store.concepts_path}; Ctrl-C stops",
         flush=True,
     )
+    if args.template:
+        print(f"template: suggestions for {len(store.suggestions)} of {ds.num_episodes} episodes", flush=True)
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         print(f"warning: listening on {args.host}: anyone who can reach it can edit the annotations", flush=True)
     if args.open:
