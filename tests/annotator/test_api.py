@@ -5,11 +5,14 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import select
+import signal
 import subprocess
 import sys
 import time
 import urllib.request
 
+import pyarrow.parquet as pq
 import pytest
 from starlette.testclient import TestClient
 
@@ -30,7 +33,7 @@ def digest(path) -> str:
 
 @pytest.fixture
 def client(store) -> TestClient:
-    return TestClient(create_app(store))
+    return TestClient(create_app(store), base_url="http://127.0.0.1")
 
 
 def test_list_reports_schema_states_coverage_and_version(client, annotated):
@@ -48,13 +51,15 @@ def test_list_reports_schema_states_coverage_and_version(client, annotated):
 
 def test_get_gives_each_cameras_window_inside_the_shared_file(client, annotated):
     ds = LeRobotDataset(annotated, check_videos=False)
+    meta = pq.read_table(annotated / "meta/episodes/chunk-000/file-000.parquet").to_pylist()[1]
     ep = client.get("/api/episodes/1").json()
     assert ep["duration"] == pytest.approx(4.0)
     assert [v["camera"] for v in ep["videos"]] == ds.camera_keys
     for video in ep["videos"]:
-        path, start = ds.video_location(1, video["camera"])
-        assert video["start"] == pytest.approx(start) and start == pytest.approx(3.0)  # after episode 0's 30 frames
-        assert video["end"] == pytest.approx(start + 4.0)
+        path, _ = ds.video_location(1, video["camera"])
+        assert video["start"] == pytest.approx(3.0)  # after episode 0's 30 frames
+        assert video["start"] == pytest.approx(meta[f"videos/{video['camera']}/from_timestamp"])
+        assert video["end"] == pytest.approx(meta[f"videos/{video['camera']}/to_timestamp"])
         whole = client.get(video["url"])
         assert whole.status_code == 200 and whole.content == path.read_bytes()
         part = client.get(video["url"], headers={"Range": "bytes=100-199"})  # what a seeking <video> asks
@@ -107,6 +112,8 @@ def test_missing_episode_and_bad_bodies(client):
     assert client.get("/api/episodes/3").status_code == 404
     assert "0..2" in client.get("/api/episodes/3").json()["error"]
     assert client.get("/api/episodes/x").status_code == 404
+    assert client.get("/api/episodes/%C2%B2").status_code == 404  # "²" is a digit to str.isdigit
+    assert client.put("/api/episodes/0", json={"values": {"color": "red"}, "version": None}).status_code == 400
     assert client.put("/api/episodes/7", json={"values": {"color": "red"}, "version": version}).status_code == 404
     assert client.put("/api/episodes/0", content=b"{not json").status_code == 400
     assert client.put("/api/episodes/0", json={"values": {"color": "red"}}).status_code == 400
@@ -159,7 +166,7 @@ def test_template_values_are_suggestions_not_writes(tmp_path):
     root = make_dataset(tmp_path / "sort", lengths=(5, 5, 5), concepts=False)
     schema = parse_schema(class_specs=["color=red,green,blue", "shape=cube,cylinder,rectangle"])
     store = AnnotationStore.open(root, ConceptAnnotations(schema, num_episodes=3), template=TEMPLATE)
-    data = TestClient(create_app(store)).get("/api/dataset").json()
+    data = TestClient(create_app(store), base_url="http://127.0.0.1").get("/api/dataset").json()
     assert [e["suggestion"] for e in data["episodes"]] == [
         {"color": "red", "shape": "cube"},
         {"color": "green", "shape": "cylinder"},
@@ -167,6 +174,36 @@ def test_template_values_are_suggestions_not_writes(tmp_path):
     ]
     assert all(e["state"] == "none" for e in data["episodes"])
     assert ConceptAnnotations.load(root).episodes == []  # the schema is stored, no value is
+
+
+def test_other_host_headers_are_refused(store):
+    """A page on another site reaching 127.0.0.1 through DNS rebinding sends its own Host: refused."""
+    client = TestClient(create_app(store), base_url="http://127.0.0.1")
+    assert client.get("/api/dataset").status_code == 200
+    assert client.get("/api/dataset", headers={"Host": "localhost:8765"}).status_code == 200
+    assert client.get("/api/dataset", headers={"Host": "evil.example:8765"}).status_code == 400
+    assert TestClient(create_app(store, ["*"])).get("/api/dataset").status_code == 200  # --host 0.0.0.0
+
+
+def test_a_video_path_outside_the_dataset_is_refused(annotated):
+    info = annotated / INFO_PATH
+    data = json.loads(info.read_text())
+    data["video_path"] = "../../" + data["video_path"]
+    info.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="lies outside the dataset"):
+        AnnotationStore.open(annotated, None)
+
+
+def test_v21_datasets_serve_one_file_per_episode(tmp_path):
+    from tests.data.test_legacy import write_v21
+
+    root = write_v21(tmp_path / "legacy")
+    ann = ConceptAnnotations(parse_schema(class_specs=["color=red,green"]), num_episodes=2)
+    client = TestClient(create_app(AnnotationStore.open(root, ann)), base_url="http://127.0.0.1")
+    first, second = (client.get(f"/api/episodes/{e}").json()["videos"] for e in (0, 1))
+    assert all(v["start"] == 0 for v in first + second)
+    assert {v["url"] for v in first}.isdisjoint(v["url"] for v in second)  # a file per episode and camera
+    assert client.get(second[0]["url"], headers={"Range": "bytes=0-9"}).status_code == 206
 
 
 def test_page_and_its_assets_are_served(client):
@@ -189,15 +226,22 @@ def test_cli_web_refuses_without_schema_and_with_other_sources(tmp_path, capsys)
     assert "placeholder(s) ['colour', 'shape']" in capsys.readouterr().err
 
 
-def test_cli_web_refuses_a_port_in_use(annotated, capsys):
+def test_cli_web_refuses_a_port_in_use_before_writing_anything(annotated, capsys):
+    before = (annotated / CONCEPTS_PATH).read_bytes()
     sock = bind("127.0.0.1", 0)
     try:
         port = sock.getsockname()[1]
-        assert main(["annotate", str(annotated), "--web", "--port", str(port)]) == 2
+        # a new class would be stored when the page starts: a busy port must leave the file as it was
+        assert main(["annotate", str(annotated), "--web", "--port", str(port), "--class", "target=A,B"]) == 2
         err = capsys.readouterr().err
         assert f"127.0.0.1:{port}" in err and "--port" in err
+        assert (annotated / CONCEPTS_PATH).read_bytes() == before
     finally:
         sock.close()
+    for bad in ("70000", "-1", "http"):
+        with pytest.raises(SystemExit):
+            main(["annotate", str(annotated), "--web", "--port", bad])
+        assert "not a port number" in capsys.readouterr().err
 
 
 def test_cli_web_serves_the_dataset(tmp_path):
@@ -208,8 +252,10 @@ def test_cli_web_serves_the_dataset(tmp_path):
         [*cmd, "--template", TEMPLATE], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ
     )
     try:
+        ready, _, _ = select.select([proc.stdout], [], [], 120)
+        assert ready, "the annotator printed nothing for 120 s"
         line = proc.stdout.readline()
-        assert "at http://127.0.0.1:" in line, line + proc.stdout.read()
+        assert "at http://127.0.0.1:" in line, line
         url = line.split(" at ")[1].split()[0]
         for _ in range(100):
             try:
@@ -220,6 +266,11 @@ def test_cli_web_serves_the_dataset(tmp_path):
         assert [c["name"] for c in data["schema"]] == ["color", "shape"]
         assert data["episodes"][1]["suggestion"] == {"color": "green", "shape": "cylinder"}
         assert ConceptAnnotations.load(root).schema.names == ["color", "shape"]
+        proc.send_signal(signal.SIGINT)  # Ctrl-C: a clean stop with a summary, no traceback
+        out, _ = proc.communicate(timeout=120)
+        assert proc.returncode == 0, out
+        assert "stopped: 0/3 complete" in out and "Traceback" not in out
     finally:
-        proc.terminate()
-        proc.wait(timeout=20)
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

@@ -83,6 +83,7 @@ def test_page_plays_videos_and_saves_keyboard_picks(tmp_path, page, codec):
         assert page.inner_text(".concept[data-class='color'] button.chosen") == "2green"
         page.screenshot(path=str(tmp_path / "page.png"))
         assert (tmp_path / "page.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert not page.is_visible("#error"), page.inner_text("#error-text")
 
 
 def test_page_shows_a_conflict_and_saves_nothing_over_it(tmp_path, page):
@@ -91,6 +92,8 @@ def test_page_shows_a_conflict_and_saves_nothing_over_it(tmp_path, page):
     with running_server(store) as url:
         page.goto(url)
         page.wait_for_selector("#episode-index:has-text('2')")  # the first episode left to do
+        # the page opens on an episode that starts 2 s into the shared files: every camera plays there
+        wait_playing(page, 2.0, 3.0)
         other = ConceptAnnotations.load(root, num_episodes=3)  # another process writes meanwhile
         other.set(2, {"color": "red"})
         other.save(root)
@@ -137,3 +140,47 @@ def test_template_suggestions_are_accepted_with_enter(tmp_path, page):
         page.wait_for_selector("#episode-index:has-text('1')")
         shown = page.eval_on_selector_all("#episode-list li", "els => els.map(e => e.dataset.episode)")
         assert shown == ["1", "2"]
+
+
+def test_a_held_key_picks_once_and_modifiers_pick_nothing(tmp_path, page):
+    root = make_dataset(tmp_path / "sort", lengths=(10, 10, 10), concepts=False)
+    ann = ConceptAnnotations(parse_schema(class_specs=["color=red,green,blue", "shape=cube,cylinder"]), num_episodes=3)
+    store = AnnotationStore.open(root, ann)
+    with running_server(store) as url:
+        page.goto(url)
+        page.wait_for_selector("#episode-index:has-text('0')")
+        page.keyboard.press("Control+2")  # a browser shortcut, not a pick
+        page.keyboard.down("2")
+        page.keyboard.down("2")  # auto-repeat: the same key again while held
+        page.keyboard.down("2")
+        page.keyboard.up("2")
+        saved(page)
+        assert ConceptAnnotations.load(root).get(0) == {"color": "green"}  # shape untouched
+        page.focus("#text-filter")
+        page.keyboard.type("1")  # typing in the filter is not a pick either
+        page.keyboard.press("Escape")
+        saved(page)
+        assert ConceptAnnotations.load(root).get(0) == {"color": "green"}
+        assert not page.is_visible("#error")
+
+
+def test_a_v21_dataset_plays_one_file_per_episode(tmp_path, page):
+    from tests.data.test_legacy import write_v21
+
+    root = write_v21(tmp_path / "legacy")
+    ann = ConceptAnnotations(parse_schema(class_specs=["color=red,green"]), num_episodes=2)
+    store = AnnotationStore.open(root, ann)
+    with running_server(store) as url:
+        page.goto(url)
+        page.wait_for_selector("#episode-index:has-text('0')")
+        page.keyboard.press("2")
+        saved(page)
+        page.keyboard.press("ArrowRight")
+        page.wait_for_selector("#episode-index:has-text('1')")
+        end = store.episode(1)["videos"][0]["end"]
+        videos = wait_playing(page, 0.0, end)  # its own file, from 0 s
+        assert all(v["duration"] > 0 and v["error"] is None for v in videos)
+        page.keyboard.press("1")
+        saved(page)
+        assert ConceptAnnotations.load(root).get(0) == {"color": "green"}
+        assert ConceptAnnotations.load(root).get(1) == {"color": "red"}

@@ -11,6 +11,7 @@ from conceptact.cli.main import main
 from conceptact.concepts import ConceptSchema
 from conceptact.data import ConceptAnnotations, LeRobotDataset
 from conceptact.data.annotate import assignments_from_template, parse_schema
+from conceptact.data.concepts_io import ConcurrentEditError
 
 from .conftest import SCHEMA, make_dataset
 
@@ -136,6 +137,40 @@ def test_cli_interactive_eof_keeps_partial_answers(fresh_root, monkeypatch, caps
     monkeypatch.setattr("sys.stdin", io.StringIO("cube\n"))  # stdin ends before the colour
     assert main(["annotate", str(fresh_root), "--interactive"]) == 0
     assert LeRobotDataset(fresh_root).concepts.get(2) == {"shape": "cube"}
+
+
+def test_a_save_over_a_file_another_process_changed_is_refused(fresh_root):
+    mine = ConceptAnnotations.load(fresh_root, num_episodes=3)
+    theirs = ConceptAnnotations.load(fresh_root, num_episodes=3)
+    theirs.set(2, {"color": "blue"})
+    theirs.save(fresh_root)
+    written = (fresh_root / "meta/concepts.json").read_bytes()
+    mine.set(2, {"color": "red"})
+    with pytest.raises(ConcurrentEditError, match="changed on disk since it was read"):
+        mine.save(fresh_root)
+    assert (fresh_root / "meta/concepts.json").read_bytes() == written
+    theirs.set(2, {"shape": "cube"})  # the last writer's own file: its next save goes through
+    theirs.save(fresh_root)
+    fresh = ConceptAnnotations(SCHEMA, num_episodes=3)  # made from scratch while a file exists
+    with pytest.raises(ConcurrentEditError):
+        fresh.save(fresh_root)
+
+
+def test_cli_interactive_keeps_what_another_process_saved_meanwhile(fresh_root, monkeypatch, capsys):
+    """The web page (or an import) saving episode 0 while the prompt waits on episode 2: both survive."""
+    answers = iter(["cube", "blue"])
+
+    def read_line():
+        other = ConceptAnnotations.load(fresh_root, num_episodes=3)
+        other.set(0, {"color": "blue"})
+        other.save(fresh_root)
+        return next(answers, None)
+
+    monkeypatch.setattr("conceptact.cli.annotate._read_line", read_line)
+    assert main(["annotate", str(fresh_root), "--interactive"]) == 0
+    ann = LeRobotDataset(fresh_root).concepts
+    assert ann.get(2) == {"shape": "cube", "color": "blue"}
+    assert ann.get(0) == {"shape": "cube", "color": "blue"}  # the other writer's change, not the prompt's copy
 
 
 def test_cli_dry_run_writes_nothing(fresh_root, capsys):

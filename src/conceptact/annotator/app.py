@@ -20,6 +20,8 @@ from pathlib import Path
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
+from starlette.middleware import Middleware
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.requests import Request
 from starlette.responses import FileResponse, JSONResponse, Response
 from starlette.routing import Mount, Route
@@ -36,13 +38,20 @@ def _error(status: int, message: str, **extra) -> JSONResponse:
 
 def _episode_number(request: Request) -> int | JSONResponse:
     text = request.path_params["episode"]
-    if not text.isdigit():
+    if not (text.isascii() and text.isdigit()):
         return _error(404, f"episode {text!r} is not an episode index")
     return int(text)
 
 
-def create_app(store: AnnotationStore) -> Starlette:
-    """The app serving ``store``'s dataset (one dataset per server)."""
+LOCAL_HOSTS = ("127.0.0.1", "localhost")  # Starlette's host check cuts "[::1]:port" at the first colon
+
+
+def create_app(store: AnnotationStore, allowed_hosts: tuple[str, ...] | list[str] = LOCAL_HOSTS) -> Starlette:
+    """The app serving ``store``'s dataset (one dataset per server).
+
+    ``allowed_hosts``: the ``Host`` headers answered (others get 400), so a web page elsewhere cannot reach
+    the annotator through DNS rebinding; ``["*"]`` when the user chose to listen beyond localhost.
+    """
 
     def page(request: Request) -> Response:
         return FileResponse(STATIC_DIR / "index.html", headers={"Cache-Control": "no-store"})
@@ -72,10 +81,10 @@ def create_app(store: AnnotationStore) -> Starlette:
             body = await request.json()
         except ValueError:
             return _error(400, "request body must be JSON {'values': {...}, 'version': ...}")
-        if not isinstance(body, dict) or "version" not in body:
-            return _error(400, "request body must be an object with 'values' and 'version'")
+        if not isinstance(body, dict) or not isinstance(body.get("version"), str):
+            return _error(400, "request body must be an object with 'values' and 'version' (a string)")
         try:  # file I/O under the store's lock: off the event loop, which keeps streaming video
-            result = await run_in_threadpool(store.set_values, ep, body.get("values"), str(body["version"]))
+            result = await run_in_threadpool(store.set_values, ep, body.get("values"), body["version"])
         except IndexError as err:
             return _error(404, str(err))
         except ConflictError as err:
@@ -94,6 +103,7 @@ def create_app(store: AnnotationStore) -> Starlette:
         return FileResponse(path, media_type="video/mp4")
 
     return Starlette(
+        middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=list(allowed_hosts))],
         routes=[
             Route("/", page),
             Route("/api/dataset", dataset),
@@ -101,7 +111,7 @@ def create_app(store: AnnotationStore) -> Starlette:
             Route("/api/episodes/{episode}", put_episode, methods=["PUT"]),
             Route("/videos/{file_id:int}", video),
             Mount("/static", StaticFiles(directory=STATIC_DIR), name="static"),
-        ]
+        ],
     )
 
 
@@ -125,11 +135,12 @@ def url_of(sock: socket.socket) -> str:
     return f"http://{host}:{port}/"
 
 
-def make_server(store: AnnotationStore, log_level: str = "warning"):
+def make_server(store: AnnotationStore, host: str = "127.0.0.1", log_level: str = "warning"):
     """A uvicorn server for the app; run it with ``server.run(sockets=[bind(host, port)])``."""
     import uvicorn
 
-    return uvicorn.Server(uvicorn.Config(create_app(store), log_level=log_level, access_log=False))
+    hosts = LOCAL_HOSTS if host in LOCAL_HOSTS else ["*"]
+    return uvicorn.Server(uvicorn.Config(create_app(store, hosts), log_level=log_level, access_log=False))
 
 
 __all__ = ["create_app", "bind", "url_of", "make_server"]

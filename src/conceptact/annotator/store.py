@@ -10,34 +10,34 @@ silently overwritten; ``meta/info.json`` changing (episodes added or rewritten) 
 
 from __future__ import annotations
 
-import hashlib
-import json
+import os
 import threading
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 from conceptact.data.annotate import assignments_from_template, canonicalise_case
-from conceptact.data.concepts_io import ConceptAnnotations
-from conceptact.data.format import CONCEPTS_PATH, INFO_PATH, json_bytes
+from conceptact.data.concepts_io import ConceptAnnotations, ConcurrentEditError, file_version
+from conceptact.data.format import CONCEPTS_PATH, INFO_PATH
 from conceptact.data.reader import LeRobotDataset
-
-NO_FILE = "absent"
 
 
 class ConflictError(RuntimeError):
     """The dataset on disk is not the one the page last read; nothing was written."""
 
 
-def _digest_bytes(raw: bytes) -> str:
-    return hashlib.sha256(raw).hexdigest()[:20]
-
-
-def _digest(path: Path) -> str:
+def _digest(path: Path) -> str | None:
     try:
-        return _digest_bytes(path.read_bytes())
+        return file_version(path.read_bytes())
     except FileNotFoundError:
-        return NO_FILE
+        return None
+
+
+def _check_inside(path: Path, root: Path) -> None:
+    """A video the page may serve lies in the dataset (lexically: symlinked files, as in a hub cache, are fine)."""
+    inside = os.path.normpath(os.path.abspath(path))
+    if os.path.commonpath([inside, os.path.normpath(os.path.abspath(root))]) != os.path.normpath(os.path.abspath(root)):
+        raise ValueError(f"{root / INFO_PATH}: video path {path} lies outside the dataset; refusing to serve it")
 
 
 def episode_state(values: Mapping[str, str], num_classes: int) -> str:
@@ -79,6 +79,7 @@ class AnnotationStore:
             for cam in self.cameras:
                 path, start = dataset.video_location(ep, cam)
                 if path not in file_ids:
+                    _check_inside(path, self.root)
                     file_ids[path] = len(self.video_files)
                     self.video_files.append(path)
                 segments.append(VideoSegment(cam, file_ids[path], start, start + self.lengths[ep] / self.fps))
@@ -125,11 +126,7 @@ class AnnotationStore:
         except FileNotFoundError:
             raise ConflictError(f"{self.concepts_path} was deleted by another process; restart the annotator") from None
         try:
-            data = json.loads(raw)
-        except (json.JSONDecodeError, UnicodeDecodeError) as err:
-            raise ConflictError(f"{self.concepts_path}: another process left invalid JSON ({err})") from None
-        try:
-            ann = ConceptAnnotations.from_dict(data, num_episodes=self.num_episodes, where=str(self.concepts_path))
+            ann = ConceptAnnotations.from_bytes(raw, num_episodes=self.num_episodes, where=str(self.concepts_path))
         except ValueError as err:
             raise ConflictError(f"{err} (written by another process); fix the file and reload") from None
         if ann.schema != self.schema:
@@ -137,7 +134,7 @@ class AnnotationStore:
                 f"{self.concepts_path}: its concept schema was changed by another process "
                 f"(now {ann.schema.names}); restart the annotator"
             )
-        return _digest_bytes(raw), ann
+        return ann.disk_version, ann
 
     def _check_dataset(self) -> None:
         if _digest(self.root / INFO_PATH) != self._info_version:
@@ -218,11 +215,13 @@ class AnnotationStore:
                     "wrote it); your change was not saved: reload to see the file as it is now"
                 )
             ann.set(ep, values)
-            ann.save(self.root)
-            new_version = _digest_bytes(json_bytes(ann.to_dict()))  # what this save wrote, not a later writer's
+            try:  # re-checks the version under an OS lock: another process cannot slip in between
+                ann.save(self.root)
+            except ConcurrentEditError as err:
+                raise ConflictError(f"{err}; your change was not saved") from None
         return {
             "episode": self._summary(ep, ann),
-            "version": new_version,
+            "version": ann.disk_version,  # what this save wrote, not a later writer's
             "coverage": ann.coverage(self.num_episodes),
         }
 

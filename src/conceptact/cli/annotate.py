@@ -16,6 +16,7 @@ is atomic and keeps the previous ``concepts.json`` as ``concepts.json.bak``.
 
 from __future__ import annotations
 
+import argparse
 import sys
 import tempfile
 from pathlib import Path
@@ -52,7 +53,7 @@ def register(subparsers) -> None:
     web = p.add_argument_group("web page")
     web.add_argument("--web", action="store_true", help="annotate in a browser: episode videos and a picker per class")
     web.add_argument("--host", default="127.0.0.1", help="address to listen on (default: this machine only)")
-    web.add_argument("--port", type=int, default=8765, help="port to listen on (0: any free port)")
+    web.add_argument("--port", type=_port, default=8765, help="port to listen on (0: any free port)")
     web.add_argument("--open", action="store_true", help="open the page in the default browser")
     p.add_argument("--schema", type=Path, help='JSON schema: {"color": ["red", ...], ...} or a concepts.json')
     p.add_argument(
@@ -71,6 +72,12 @@ def register(subparsers) -> None:
     )
     p.add_argument("--dry-run", action="store_true", help="validate and report; write nothing")
     p.set_defaults(func=run)
+
+
+def _port(text: str) -> int:
+    if not (text.isascii() and text.isdigit()) or not 0 <= int(text) <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number (0..65535)")
+    return int(text)
 
 
 def _initial(ds: LeRobotDataset, args) -> ConceptAnnotations | None:
@@ -113,6 +120,24 @@ def _first_frames(ds: LeRobotDataset, out_dir: Path):
     return paths
 
 
+def _save_episode(ds: LeRobotDataset, schema):
+    """Save one answered episode into the file as it is *now*: picks made meanwhile elsewhere (the web
+    page, another import) are kept, not overwritten by this prompt's copy read at its start.
+    """
+
+    def save(ep: int, values: dict[str, str]) -> None:
+        fresh = ConceptAnnotations.load(ds.root, num_episodes=ds.num_episodes)
+        if fresh is None or fresh.schema != schema:
+            raise CLIError(
+                f"{ds.root / CONCEPTS_PATH} was deleted or given another schema by another process; "
+                f"episode {ep}'s answers were not saved"
+            )
+        fresh.set(ep, values)
+        fresh.save(ds.root)  # refuses if yet another write lands between this load and save
+
+    return save
+
+
 def _read_line() -> str | None:
     line = sys.stdin.readline()
     return None if line == "" else line.rstrip("\n")
@@ -134,11 +159,15 @@ def _serve(ds: LeRobotDataset, args, ann: ConceptAnnotations | None) -> int:
         raise CLIError(f"{args.dataset}: no concept schema; give --schema FILE, --class NAME=V1,V2,... or --template")
     if args.dry_run:
         raise CLIError("--dry-run does not apply to --web (the page saves each pick as it is made)")
-    store = AnnotationStore(ds, ann, template=args.template)
-    try:
+    try:  # before the store, which may store a new schema: a busy port changes nothing on disk
         sock = bind(args.host, args.port)
     except OSError as err:
         raise CLIError(str(err)) from None
+    try:
+        store = AnnotationStore(ds, ann, template=args.template)
+    except BaseException:
+        sock.close()
+        raise
     url = url_of(sock)
     cov = ann.coverage(ds.num_episodes)
     print(
@@ -154,7 +183,13 @@ def _serve(ds: LeRobotDataset, args, ann: ConceptAnnotations | None) -> int:
         import webbrowser
 
         webbrowser.open(url)
-    make_server(store).run(sockets=[sock])
+    try:
+        make_server(store, host=args.host).run(sockets=[sock])
+    except KeyboardInterrupt:  # uvicorn shuts down gracefully on Ctrl-C, then re-raises it
+        pass
+    final = ConceptAnnotations.load(ds.root, num_episodes=ds.num_episodes)
+    cov = (final or ann).coverage(ds.num_episodes)
+    print(f"stopped: {cov['complete']}/{cov['episodes']} complete, {cov['partial']} partial, {cov['none']} none")
     return 0
 
 
@@ -184,7 +219,7 @@ def run(args) -> int:
             _first_frames(ds, frames_dir),
             _read_line,
             sys.stdout,
-            lambda: ann.save(ds.root),
+            _save_episode(ds, ann.schema),
         )
         print(f"\nannotated {changed} episode(s); {len(ann.unannotated(ds.num_episodes))} still incomplete")
         return 0

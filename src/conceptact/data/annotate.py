@@ -163,13 +163,13 @@ def prompt_episodes(
     first_frames: Callable[[int], list[Path]],
     read: Callable[[], str],
     out: TextIO,
-    save: Callable[[], None],
+    save: Callable[[int, dict[str, str]], None],
 ) -> int:
     """Walk ``episodes``; for each missing class ask for a value by name or number.
 
-    Enter skips a class, ``q`` stops; ``save`` runs after every episode, so an interrupted session keeps
-    what was entered. End of input (Ctrl-D, or a closed stdin) stops like ``q``. Returns the number of
-    episodes changed.
+    Enter skips a class, ``q`` stops; ``save(episode, values)`` runs after every episode, so an
+    interrupted session keeps what was entered. End of input (Ctrl-D, or a closed stdin) stops like
+    ``q``. Returns the number of episodes changed.
     """
     changed = 0
     for n, ep in enumerate(episodes, start=1):
@@ -188,7 +188,7 @@ def prompt_episodes(
                 if answer is None or answer.strip().lower() == "q":
                     if new:
                         ann.set(ep, new)
-                        save()
+                        save(ep, new)
                     return changed + bool(new)
                 answer = answer.strip()
                 if not answer:
@@ -200,6 +200,6 @@ def prompt_episodes(
                     print(f"  {err}", file=out)
         if new:
             ann.set(ep, new)
-            save()
+            save(ep, new)
             changed += 1
     return changed

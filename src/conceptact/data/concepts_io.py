@@ -9,22 +9,63 @@ Every frame of an episode carries its episode's concepts (paper, "Episode-to-Ste
 so nothing per-frame is stored; :meth:`ConceptAnnotations.encode` is the mapping φ.
 
 Every write is atomic (temp file + ``os.replace``) and keeps the previous file as
-``concepts.json.bak``; a validation error raises before anything touches the disk.
+``concepts.json.bak``; a validation error raises before anything touches the disk. Writers in several
+processes (the web page, a CLI import, an interactive prompt) never overwrite each other silently: an
+object remembers the version (digest) of the file it was loaded from, and :meth:`ConceptAnnotations.save`
+compares it with the file on disk under an exclusive lock on ``meta/`` before replacing it.
 """
 
 from __future__ import annotations
 
-import shutil
-from collections.abc import Iterable, Mapping
+import contextlib
+import hashlib
+import json
+import os
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 
 from conceptact.concepts import ConceptSchema
-from conceptact.data.format import CONCEPTS_PATH, read_json, write_json
+from conceptact.data.format import CONCEPTS_PATH, atomic_write_bytes, json_bytes, write_json
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: the digest check still runs, without the lock around it
+    fcntl = None
 
 CONCEPTS_VERSION = 1
 BACKUP_SUFFIX = ".bak"
 
 EpisodeValues = dict[str, str]
+
+
+class ConcurrentEditError(ValueError):
+    """``meta/concepts.json`` changed on disk after these annotations were read; nothing was written."""
+
+
+def file_version(raw: bytes | None) -> str | None:
+    """The version of a concepts.json: a digest of its bytes (``None``: no file)."""
+    return None if raw is None else hashlib.sha256(raw).hexdigest()[:20]
+
+
+def _read_bytes(path: Path) -> bytes | None:
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        return None
+
+
+@contextlib.contextmanager
+def _locked(directory: Path) -> Iterator[None]:
+    """An exclusive ``flock`` on the directory itself (no lock file left in the dataset)."""
+    if fcntl is None:
+        yield
+        return
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
 
 
 class ConceptAnnotations:
@@ -38,6 +79,7 @@ class ConceptAnnotations:
     ):
         self.schema = schema
         self.num_episodes = num_episodes
+        self.disk_version: str | None = None  # version of the file these were read from; None: no file
         self._values: dict[int, EpisodeValues] = {}
         for ep, values in (episodes or {}).items():
             self.set(ep, values)
@@ -151,6 +193,7 @@ class ConceptAnnotations:
     def copy(self) -> ConceptAnnotations:
         new = ConceptAnnotations(self.schema, num_episodes=self.num_episodes)
         new._values = {e: dict(v) for e, v in self._values.items()}
+        new.disk_version = self.disk_version
         return new
 
     def with_schema(self, schema: ConceptSchema) -> ConceptAnnotations:
@@ -172,6 +215,7 @@ class ConceptAnnotations:
             )
         new = ConceptAnnotations(schema, num_episodes=self.num_episodes)
         new._values = {e: dict(v) for e, v in self._values.items()}
+        new.disk_version = self.disk_version
         return new
 
     # --- serialisation ----------------------------------------------------------------------------
@@ -200,22 +244,43 @@ class ConceptAnnotations:
             raise ValueError(f"{where}: {msg}") from None
 
     @classmethod
+    def from_bytes(cls, raw: bytes, num_episodes: int | None = None, where: str = CONCEPTS_PATH) -> ConceptAnnotations:
+        """Parse a concepts.json's bytes; the result remembers their version for :meth:`save`."""
+        try:
+            data = json.loads(raw)
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            raise ValueError(f"{where}: invalid JSON ({err})") from None
+        ann = cls.from_dict(data, num_episodes=num_episodes, where=where)
+        ann.disk_version = file_version(raw)
+        return ann
+
+    @classmethod
     def load(cls, root: Path, num_episodes: int | None = None) -> ConceptAnnotations | None:
         """The dataset's annotations, or ``None`` when it has no ``meta/concepts.json``."""
         path = Path(root) / CONCEPTS_PATH
-        if not path.is_file():
-            return None
-        return cls.from_dict(read_json(path), num_episodes=num_episodes, where=str(path))
+        raw = _read_bytes(path) if path.is_file() else None
+        return None if raw is None else cls.from_bytes(raw, num_episodes=num_episodes, where=str(path))
 
     def save(self, root: Path) -> Path:
-        """Atomically replace ``meta/concepts.json``, first copying the previous one to ``.bak``."""
+        """Atomically replace ``meta/concepts.json``, first copying the previous one to ``.bak``.
+
+        Refuses (:class:`ConcurrentEditError`, nothing written) when the file on disk is no longer the
+        one these annotations were read from (or appeared since they were made from scratch).
+        """
         path = Path(root) / CONCEPTS_PATH
-        if path.is_file():
-            backup = path.with_name(path.name + BACKUP_SUFFIX)
-            tmp = backup.with_name(backup.name + ".tmp")
-            shutil.copyfile(path, tmp)
-            tmp.replace(backup)
-        write_json(path, self.to_dict())
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with _locked(path.parent):
+            on_disk = _read_bytes(path)
+            if file_version(on_disk) != self.disk_version:
+                raise ConcurrentEditError(
+                    f"{path} changed on disk since it was read (another process wrote it); nothing was "
+                    "written: reload it and make the change again"
+                )
+            if on_disk is not None:
+                atomic_write_bytes(path.with_name(path.name + BACKUP_SUFFIX), on_disk)
+            data = self.to_dict()
+            write_json(path, data)
+            self.disk_version = file_version(json_bytes(data))
         return path
 
 
@@ -238,4 +303,4 @@ def schema_from_values(assignments: Iterable[Mapping[str, str]], order: list[str
     return ConceptSchema.from_dict(classes)
 
 
-__all__ = ["ConceptAnnotations", "schema_from_values", "CONCEPTS_VERSION"]
+__all__ = ["ConceptAnnotations", "ConcurrentEditError", "file_version", "schema_from_values", "CONCEPTS_VERSION"]

@@ -119,6 +119,8 @@ async function selectEpisode(index) {
   const token = ++S.selectToken;
   let detail;
   try {
+    await S.queue; // saves sent before this selection land first, so the episode is read after them
+    if (token !== S.selectToken) return;
     detail = await api("GET", `/api/episodes/${index}`);
   } catch (error) {
     showError(error.message, error.conflict);
@@ -220,17 +222,35 @@ function applyLocally(change) {
   S.current.values = values;
 }
 
+// Changes sent but not answered, oldest first; a reply's values plus these are what the page shows.
+const inflight = [];
+
+function withInflight(index, values) {
+  const shown = { ...values };
+  for (const entry of inflight) {
+    if (entry.index !== index) continue;
+    for (const [name, value] of Object.entries(entry.change)) {
+      if (value === null) delete shown[name];
+      else shown[name] = value;
+    }
+  }
+  return shown;
+}
+
 function save(index, change) {
   setPending(+1);
+  const entry = { index, change };
+  inflight.push(entry);
   $("save-status").textContent = "saving…";
   S.queue = S.queue.then(async () => {
     try {
       if (S.conflict) throw Object.assign(new Error("not saved: meta/concepts.json changed on disk; reload first"), { conflict: true });
       const result = await api("PUT", `/api/episodes/${index}`, { values: change, version: S.version });
+      inflight.splice(inflight.indexOf(entry), 1);
       S.version = result.version;
       S.episodes[index] = { ...S.episodes[index], ...result.episode };
       if (S.current && S.current.index === index) {
-        S.current.values = { ...result.episode.values };
+        S.current.values = withInflight(index, result.episode.values);
         S.current.state = result.episode.state;
         renderHeader();
         renderConcepts();
@@ -239,11 +259,12 @@ function save(index, change) {
       updateListItem(index);
       $("save-status").textContent = `saved ${new Date().toLocaleTimeString()}`;
     } catch (error) {
+      inflight.splice(inflight.indexOf(entry), 1);
       if (error.conflict) S.conflict = true;
       showError(error.message, error.conflict);
       $("save-status").textContent = "not saved";
       if (S.current && S.current.index === index) {
-        S.current.values = { ...S.episodes[index].values }; // back to what the file holds
+        S.current.values = withInflight(index, S.episodes[index].values); // back to what the file holds
         renderConcepts();
       }
     } finally {
@@ -282,7 +303,8 @@ function setupVideos(detail) {
         video.muted = true;
         video.playsInline = true;
         video.preload = "auto";
-        video.addEventListener("ended", () => V.playing && seek(0, true));
+        video.addEventListener("ended", () => V.playing && video === V.videos[0] && seek(0, true));
+        video.addEventListener("timeupdate", () => video === V.videos[0] && V.playing && keepInWindow());
         video.addEventListener("error", () => showError(`cannot play ${video.dataset.url}: ${videoError(video)}`));
         figure.append(video, document.createElement("figcaption"));
         return figure;
@@ -336,16 +358,30 @@ function pause() {
   for (const video of V.videos) video.pause();
 }
 
+// Loop inside the episode, never into the next one in the shared file: restart when the lead camera is
+// within one animation frame (of media time, at this speed) or half a video frame of the window's end.
+// Also run from the lead's timeupdate, which fires where animation frames do not (a background tab).
+function keepInWindow() {
+  const lead = V.videos[0];
+  if (!lead || lead.readyState < 1 || lead.seeking) return null; // before metadata / mid-seek: no clock yet
+  const t = lead.currentTime - V.segments[0].start;
+  const margin = lead.playbackRate / 60 + 0.5 / S.data.fps;
+  if (t >= V.duration - margin || t < -0.25) {
+    seek(0, false);
+    return null;
+  }
+  return t;
+}
+
 function tick() {
   if (!V.videos.length) return;
-  const lead = V.videos[0];
-  const t = lead.currentTime - V.segments[0].start;
-  if (lead.readyState >= 1 && (t >= V.duration || t < -0.25)) {
-    seek(0, false); // loop inside the episode; never run into the next one
-  } else {
+  const t = keepInWindow();
+  if (t !== null) {
     V.videos.slice(1).forEach((video, i) => {
       const want = V.segments[i + 1].start + t;
-      if (video.readyState >= 1 && Math.abs(video.currentTime - want) > 0.15) video.currentTime = want;
+      if (video.readyState >= 1 && !video.seeking && Math.abs(video.currentTime - want) > 0.15) {
+        video.currentTime = want;
+      }
     });
     showTime(t);
   }
@@ -392,8 +428,10 @@ document.addEventListener("keydown", (event) => {
     return;
   }
   if (event.ctrlKey || event.metaKey || event.altKey || !S.current) return;
-  const classes = S.data.schema;
   const key = event.key;
+  if ((key === "Enter" || key === " ") && event.target.matches("button")) return; // the button's own action
+  if (event.repeat && !key.startsWith("Arrow")) return; // a held key picks once, not every class in turn
+  const classes = S.data.schema;
   if (/^[0-9]$/.test(key)) {
     const j = key === "0" ? 9 : Number(key) - 1;
     const values = classes[S.active].values;
