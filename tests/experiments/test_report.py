@@ -129,7 +129,9 @@ def test_concept_accuracy_averages_cells_and_names_missing_eval_files(sweep):
     assert "act" not in report["concept_accuracy"]["sorting"]  # plain ACT: empty concept_accuracy
     assert "ordering" not in report["concept_accuracy"]
     missing = [e["cell"] for e in report["excluded"] if e["view"] == "concept_accuracy"]
-    assert "ordering/act/f1.00/s0" in missing and len(missing) == 11  # 12 ordering cells, one failed
+    # the 6 ordering ConceptACT cells, one failed; ACT cells predict no concepts and are not looked for
+    assert "ordering/conceptact/f1.00/s0" in missing and len(missing) == 5
+    assert not any("/act/" in cell for cell in missing)
 
 
 def test_report_files_are_written(sweep):

@@ -243,11 +243,14 @@ def concept_accuracy(
     sweep_dir: Path, rows: list[dict], tasks: list[str], methods: Mapping[str, object]
 ) -> tuple[dict, list[dict]]:
     """``{task: {method: {class: {mean, cells}}}}`` from each finished cell's final eval.json (held-out
-    configurations), averaged over seeds and fractions; and the cells skipped, with why.
+    configurations), averaged over seeds and fractions; and the cells skipped, with why. Only cells of a
+    policy that predicts concepts are read: a plain-ACT cell has none to miss.
     """
+    from conceptact.policies import CONCEPT_METHODS  # torch: only when a report is made
+
     values: dict[tuple[str, str], dict[str, list[float]]] = {}
     skipped = []
-    finished = {r["cell"]: (r["task"], r["method"]) for r in _ok(rows)}
+    finished = {r["cell"]: (r["task"], r["method"]) for r in _ok(rows) if r["policy"] in CONCEPT_METHODS}
     for cell, (task, method) in finished.items():
         path = sweep_dir / "runs" / cell / "eval.json"
         try:
