@@ -35,8 +35,8 @@ def _digest(path: Path) -> str | None:
 
 def _check_inside(path: Path, root: Path) -> None:
     """A video the page may serve lies in the dataset (lexically: symlinked files, as in a hub cache, are fine)."""
-    inside = os.path.normpath(os.path.abspath(path))
-    if os.path.commonpath([inside, os.path.normpath(os.path.abspath(root))]) != os.path.normpath(os.path.abspath(root)):
+    inside, top = (os.path.normpath(os.path.abspath(p)) for p in (path, root))
+    if os.path.commonpath([inside, top]) != top:
         raise ValueError(f"{root / INFO_PATH}: video path {path} lies outside the dataset; refusing to serve it")
 
 

@@ -25,7 +25,7 @@ from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 
 from conceptact.concepts import ConceptSchema
-from conceptact.data.format import CONCEPTS_PATH, atomic_write_bytes, json_bytes, write_json
+from conceptact.data.format import CONCEPTS_PATH, atomic_write_bytes, json_bytes
 
 try:
     import fcntl
@@ -278,9 +278,9 @@ class ConceptAnnotations:
                 )
             if on_disk is not None:
                 atomic_write_bytes(path.with_name(path.name + BACKUP_SUFFIX), on_disk)
-            data = self.to_dict()
-            write_json(path, data)
-            self.disk_version = file_version(json_bytes(data))
+            raw = json_bytes(self.to_dict())
+            atomic_write_bytes(path, raw)
+            self.disk_version = file_version(raw)
         return path
 
 
