@@ -90,6 +90,19 @@ def test_collect_train_eval_cli(tmp_path, capsys):
     episode = report["episodes"][0]
     assert episode["steps"] == 20 and 0 <= episode["score"] <= 3
     assert set(episode["concepts"]) == {"shape", "color", "location", "target"}
+    assert set(episode["first_concepts"]) == {"shape", "color", "location", "target"}
+    # the resolved rule in every artefact: dataset, run config, checkpoint, eval.json
+    assert LeRobotDataset(ds).concepts.source == {"task": "sorting", "rule": "prose"}
+    assert json.loads((run / "config.json").read_text())["train"]["eval"]["rule"] == "prose"
+    trained = json.loads((run / "checkpoints" / "0000003" / "pretrained_model" / "training_data.json").read_text())
+    assert trained == {"datasets": [str(ds)], "task": "sorting", "rule": "prose"}
+    assert report["rule"] == "prose" == report["settings"]["rule"]
+    # scoring under another rule than the policy learnt is allowed, and said
+    args = ["eval", "--checkpoint", str(run), "--task", "sorting", "--episodes", "1", "--max-steps", "2"]
+    assert main([*args, "--rule", "formula", "--json", "--no-progress"]) == 0
+    captured = capsys.readouterr()
+    assert "trained on data collected under 'prose'" in captured.err
+    assert json.loads(captured.out)["rule"] == "formula"
 
 
 def test_demo_job_writes_its_report(tmp_path):
@@ -107,8 +120,15 @@ def test_demo_job_writes_its_report(tmp_path):
     summary = run_demo(cfg)
     saved = json.loads((tmp_path / "demo" / "report" / "summary.json").read_text())
     assert saved["methods"].keys() == {"act", "conceptact"}
+    assert saved["rule"] == saved["config"]["rule"] == "prose"  # the resolved default, never null
+    assert LeRobotDataset(tmp_path / "demo" / "dataset").concepts.source == {"task": "sorting", "rule": "prose"}
     for method, result in saved["methods"].items():
-        assert {"mean_score", "success_rate", "grasp_rate", "episodes"} <= set(result)
+        assert {"mean_score", "success_rate", "grasp_rate", "episodes", "per_object"} <= set(result)
+        assert list(result["per_object"]) == ["red cube"] and result["per_object"]["red cube"]["held_out"]
+        assert bool(result["concept_accuracy"]) == (method == "conceptact")
+        run_config = json.loads((tmp_path / "demo" / "runs" / method / "config.json").read_text())
+        assert run_config["train"]["eval"]["rule"] == "prose"
+        assert json.loads((tmp_path / "demo" / "report" / f"eval_{method}.json").read_text())["rule"] == "prose"
         assert result["episodes"] == 1 and 0 <= result["mean_score"] <= 3
         in_dist = result["train_configs"]  # the same policy on training configurations, for comparison
         assert in_dist["episodes"] == 2 and {"mean_score", "success_rate", "grasp_rate"} <= set(in_dist)
@@ -124,6 +144,8 @@ def test_demo_job_writes_its_report(tmp_path):
     table = format_table(summary)
     assert "held-out configurations" in table and "training configurations" in table
     assert (tmp_path / "demo" / "report" / "training_curves.png").stat().st_size > 10_000
+    assert (tmp_path / "demo" / "report" / "concept_curves.png").stat().st_size > 10_000
+    assert "red cube *" in table and "first-query concept accuracy" in table
     # A second run reuses the complete dataset instead of collecting again.
     again = run_demo(cfg)
     assert again["methods"].keys() == {"act", "conceptact"}

@@ -13,7 +13,7 @@ from typing import Any, Literal, get_args
 Method = Literal["act", "conceptact", "conceptact-heads", "lav-act"]
 Preset = Literal["paper", "cpu"]
 TaskName = Literal["sorting", "ordering"]
-Rule = Literal["formula", "prose", "default"]  # sorting's two variants; ordering has one rule set, "default"
+Rule = Literal["prose", "formula", "default"]  # sorting's two variants; ordering has one rule set, "default"
 Split = Literal["train", "eval", "all"]
 
 

@@ -1,7 +1,14 @@
+from types import SimpleNamespace
+
+import pytest
+import torch
+
+from conceptact.concepts import ConceptClass, ConceptSchema
 from conceptact.evaluation import ConceptPrediction, EpisodeResult, EvalResult
+from conceptact.evaluation.rollout import ConceptTracker
 
 
-def _episode(i, config_id, score, grasped, concepts=None):
+def _episode(i, config_id, score, grasped, concepts=None, first=None, **extra):
     return EpisodeResult(
         episode=i,
         config_id=config_id,
@@ -12,20 +19,24 @@ def _episode(i, config_id, score, grasped, concepts=None):
         success=score == 3,
         grasped=grasped,
         concepts=concepts or {},
+        first_concepts=first or {},
+        **extra,
     )
 
 
+CUBE = ConceptPrediction(probs=[0.7, 0.2, 0.1], value="cube", confidence=0.7, true="cube")
+NOT_CUBE = ConceptPrediction(probs=[0.1, 0.8, 0.1], value="rectangle", confidence=0.8, true="cube")
+
+
 def test_aggregates_hand_computed():
-    shape = ConceptPrediction(probs=[0.7, 0.2, 0.1], value="cube", confidence=0.7, true="cube")
-    wrong = ConceptPrediction(probs=[0.1, 0.8, 0.1], value="rectangle", confidence=0.8, true="cube")
     result = EvalResult(
         task="sorting",
         split="eval",
-        settings={"seed": 0},
+        settings={"seed": 0, "rule": "prose"},
         episodes=[
-            _episode(0, "a", 3, True, {"shape": shape}),
-            _episode(1, "b", 0, False, {"shape": wrong}),
-            _episode(2, "a", 1, True, {"shape": shape}),
+            _episode(0, "a", 3, True, {"shape": NOT_CUBE}, {"shape": CUBE}),
+            _episode(1, "b", 0, False, {"shape": NOT_CUBE}, {"shape": NOT_CUBE}),
+            _episode(2, "a", 1, True, {"shape": CUBE}, {"shape": CUBE}),
         ],
     )
     assert result.mean_score == 4 / 3
@@ -36,14 +47,118 @@ def test_aggregates_hand_computed():
         "a": {"episodes": 2, "mean_score": 2.0, "success_rate": 0.5},
         "b": {"episodes": 1, "mean_score": 0.0, "success_rate": 0.0},
     }
-    assert result.concept_accuracy() == {"shape": 2 / 3}
+    assert result.concept_accuracy() == {"shape": 2 / 3}  # the first query's, where the annotator looked
+    assert result.concept_accuracy("last") == {"shape": 1 / 3}
     assert result.summary()["episodes"] == 3
     d = result.to_dict()
-    assert d["n_episodes"] == 3 and len(d["episodes"]) == 3
+    assert d["n_episodes"] == 3 and len(d["episodes"]) == 3 and d["rule"] == "prose"
+    assert d["concept_accuracy"] == {"shape": 2 / 3} and d["concept_accuracy_at"] == "first_query"
+    assert d["concept_accuracy_last_query"] == {"shape": 1 / 3}
     assert d["episodes"][1]["concepts"]["shape"]["correct"] is False
+    assert d["episodes"][0]["first_concepts"]["shape"]["correct"] is True
     assert d["episodes"][0]["normalized_score"] == 1.0
     table = result.format_table()
-    assert "mean" in table and "1.33 / 3" in table and "shape 67%" in table
+    assert "mean" in table and "1.33 / 3" in table and "first query: shape 67%" in table
+
+
+def test_per_object_table_hand_made():
+    red = ConceptPrediction(probs=[0.9, 0.1], value="red", confidence=0.9, true="red")
+    green = ConceptPrediction(probs=[0.2, 0.8], value="green", confidence=0.8, true="red")
+    result = EvalResult(
+        task="sorting",
+        split="eval",
+        settings={},
+        episodes=[
+            _episode(
+                0,
+                "cube-red-1",
+                3,
+                True,
+                first={"color": red},
+                object_type="red cube",
+                held_out=True,
+                outcome={"area": "A"},
+            ),
+            _episode(
+                1,
+                "cube-red-2",
+                2,
+                True,
+                first={"color": green},
+                object_type="red cube",
+                held_out=True,
+                outcome={"area": "B"},
+            ),
+            _episode(
+                2,
+                "cube-red-3",
+                1,
+                True,
+                first={"color": red},
+                object_type="red cube",
+                held_out=True,
+                outcome={"area": None},
+            ),
+            _episode(
+                3, "cube-green-1", 0, False, first={"color": green}, object_type="green cube", outcome={"area": None}
+            ),
+        ],
+    )
+    rows = result.per_object()
+    assert list(rows) == ["red cube", "green cube"]
+    cube = rows["red cube"]
+    assert cube["held_out"] and cube["episodes"] == 3
+    assert cube["grasp_rate"] == 1.0 and cube["placed_rate"] == 2 / 3 and cube["success_rate"] == 1 / 3
+    assert cube["areas"] == {"A": 1, "B": 1, "None": 1}
+    assert cube["first_query"] == {"color": {"red": 2, "green": 1}}
+    assert cube["first_query_accuracy"] == {"color": 2 / 3} and cube["truth"] == {"color": "red"}
+    assert not rows["green cube"]["held_out"] and rows["green cube"]["grasp_rate"] == 0.0
+    table = result.format_table()
+    assert "red cube *" in table and "A:1, B:1" in table and "color red:2 green:1" in table
+
+
+SCHEMA = ConceptSchema((ConceptClass("shape", ("cube", "rectangle", "cylinder")),))
+
+
+def _believing(value_index: int) -> dict:
+    probs = torch.full((1, 3), 0.1)
+    probs[0, value_index] = 0.8
+    return {"shape": probs}
+
+
+def test_tracker_first_query_and_curve_on_a_hand_made_episode():
+    """20 steps: right for the first 10, then wrong (the object has left its location): the first query
+    says cube, and the curve is 1 over the first half, 0 over the second.
+    """
+    policy = SimpleNamespace(config=SimpleNamespace(schema=SCHEMA), last_concepts=None)
+    tracker = ConceptTracker(policy, {"shape": "cube"})
+    for t in range(20):
+        policy.last_concepts = _believing(0 if t < 10 else 2)
+        tracker.update()
+    assert tracker.first["shape"].value == "cube" and tracker.first["shape"].correct
+    assert tracker.first["shape"].confidence == pytest.approx(0.8)
+    assert tracker.curve() == {"shape": [1.0] * 5 + [0.0] * 5}
+    # a 5-step episode fills every other tenth; means over episodes skip the empty bins
+    short = ConceptTracker(policy, {"shape": "cube"})
+    for _ in range(5):
+        policy.last_concepts = _believing(0)
+        short.update()
+    assert short.curve() == {"shape": [1.0, None] * 5}
+    episodes = [
+        _episode(0, "a", 3, True, concept_curve=tracker.curve()),
+        _episode(1, "a", 3, True, concept_curve=short.curve()),
+    ]
+    curve = EvalResult("sorting", "eval", {}, episodes).concept_curve()
+    assert curve["fractions"] == pytest.approx([0.05 + 0.1 * b for b in range(10)])
+    assert curve["shape"] == [1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.5, 0.0, 0.5, 0.0]
+
+
+def test_tracker_ignores_policies_without_concepts():
+    policy = SimpleNamespace(config=SimpleNamespace(), last_concepts=None)
+    tracker = ConceptTracker(policy, {"shape": "cube"})
+    tracker.update()
+    assert tracker.first == {} and tracker.curve() == {}
+    assert EvalResult("sorting", "eval", {}, [_episode(0, "a", 0, False)]).concept_curve() == {}
 
 
 def test_empty_result_is_all_zero():

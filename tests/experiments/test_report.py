@@ -56,10 +56,13 @@ def make_sweep(
     return root
 
 
-def write_eval(root, cell, accuracy):
+def write_eval(root, cell, accuracy, at="first_query"):
     path = root / "runs" / cell / "eval.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"task": cell.split("/")[0], "concept_accuracy": accuracy, "episodes": []}))
+    result = {"task": cell.split("/")[0], "concept_accuracy": accuracy, "episodes": []}
+    if at is not None:
+        result["concept_accuracy_at"] = at
+    path.write_text(json.dumps(result))
 
 
 @pytest.fixture(scope="module")
@@ -132,6 +135,18 @@ def test_concept_accuracy_averages_cells_and_names_missing_eval_files(sweep):
     # the 6 ordering ConceptACT cells, one failed; ACT cells predict no concepts and are not looked for
     assert "ordering/conceptact/f1.00/s0" in missing and len(missing) == 5
     assert not any("/act/" in cell for cell in missing)
+
+
+def test_concept_accuracy_of_the_last_query_only_is_left_out_and_said(tmp_path):
+    """eval.json files from before the first query was recorded hold the last query's accuracy, read after
+    the object left its location: the report does not present it as the concepts' accuracy.
+    """
+    root = make_sweep(tmp_path, lambda *a: 0.5, seeds=(0,), tasks=("sorting",), fractions=(1.0,))
+    write_eval(root, cell_id("sorting", "conceptact", 1.0, 0), {"shape": 1.0}, at=None)
+    report = write_report(root, reps=50)
+    assert report["concept_accuracy"] == {}
+    (entry,) = [e for e in report["excluded"] if e["view"] == "concept_accuracy"]
+    assert "last query" in entry["reason"]
 
 
 def test_report_files_are_written(sweep):

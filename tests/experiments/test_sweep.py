@@ -118,6 +118,27 @@ def test_a_directory_keeps_its_protocol_but_the_grid_may_grow(tmp_path, sorting_
     assert json.loads((out / "sweep.json").read_text())["seeds"] == [1, 2]
 
 
+def test_sweep_records_its_rule_and_a_directory_of_one_rule_refuses_the_other(tmp_path, sorting_data):
+    assert micro(sorting_data).eval.rule == "prose"  # resolved when parsed, so sweep.json never says null
+    out = tmp_path / "sweep"
+    run_sweep(micro(sorting_data, methods=["act"]), out, LocalExecutor(1), progress=False)
+    assert json.loads((out / "sweep.json").read_text())["eval"]["rule"] == "prose"
+    cell = out / "runs" / "sorting" / "act" / "f1.00" / "s1"
+    assert json.loads((cell / "eval.json").read_text())["rule"] == "prose"
+    formula = micro(sorting_data, methods=["act"], eval={"episodes": 1, "max_steps": 3, "rule": "formula"})
+    with pytest.raises(ValueError, match=r"under the sorting rule 'prose'.*asks for 'formula'"):
+        run_sweep(formula, out, LocalExecutor(1), progress=False)
+    # a sweep.json from before the rule was recorded ran under the default of its day, formula
+    legacy = tmp_path / "legacy"
+    legacy.mkdir()
+    saved = micro(sorting_data, methods=["act"]).to_dict()
+    saved["eval"]["rule"] = None
+    (legacy / "sweep.json").write_text(json.dumps(saved))
+    with pytest.raises(ValueError, match=r"under the sorting rule 'formula'.*asks for 'prose'"):
+        run_sweep(micro(sorting_data, methods=["act"]), legacy, LocalExecutor(1), progress=False)
+    assert not (legacy / "runs").exists()
+
+
 def test_corrupt_table_is_a_clear_error_before_any_training(tmp_path, sorting_data, capsys):
     out = tmp_path / "sweep"
     out.mkdir()

@@ -199,3 +199,38 @@ def test_memory_is_normalised_after_the_concept_layer_in_either_norm_placement(p
     else:  # post-norm layers end normalised themselves; the projection's output is the memory as is
         y, _ = model.concept_layer(model.encoder(tokens, pos=torch.zeros_like(tokens)), torch.zeros_like(tokens))
         torch.testing.assert_close(memory, y)
+
+
+@pytest.mark.parametrize("method", CONCEPT_METHODS)
+def test_concept_weight_schedule_along_the_steps(method):
+    """λ = 0.05 until step 1000, linear to 0.2 at step 3000, then 0.2; the loss uses the trainer's step."""
+    policy = tiny_policy(method, concept_weight=0.2, concept_weight_start=0.05, concept_weight_ramp=[1000, 3000])
+    cfg = policy.config
+    assert cfg.concept_weight_ramp == (1000, 3000)
+    expected = {0: 0.05, 1000: 0.05, 1500: 0.0875, 2000: 0.125, 3000: 0.2, 5000: 0.2, None: 0.2}
+    for step, weight in expected.items():
+        assert cfg.concept_weight_at(step) == pytest.approx(weight), step
+    batch = synthetic_batch(cfg, batch_size=2, schema=SCHEMA)
+    for step in (0, 2000, 4000):
+        policy.training_step = step
+        torch.manual_seed(0)
+        loss, metrics = policy(batch)
+        assert metrics["concept_weight"] == pytest.approx(cfg.concept_weight_at(step))
+        act_part = metrics["l1_loss"] + cfg.kl_weight * metrics["kl_loss"]
+        assert loss.item() == pytest.approx(act_part + metrics["concept_weight"] * metrics["concept_loss"], rel=1e-5)
+    constant = tiny_policy(method, concept_weight=0.2).config
+    assert constant.concept_weight_at(0) == constant.concept_weight_at(10**6) == 0.2
+
+
+@pytest.mark.parametrize(
+    "fields, message",
+    [
+        ({"concept_weight_start": 0.05}, "go together"),
+        ({"concept_weight_ramp": [0, 10]}, "go together"),
+        ({"concept_weight_start": 0.05, "concept_weight_ramp": [10, 5]}, r"0 ≤ first ≤ last"),
+        ({"concept_weight_start": -1.0, "concept_weight_ramp": [0, 5]}, "concept_weight_start ≥ 0"),
+    ],
+)
+def test_concept_weight_schedule_errors_name_the_fields(fields, message):
+    with pytest.raises(ValueError, match=message):
+        tiny_policy("conceptact", **fields)

@@ -33,10 +33,10 @@ def test_demonstrations_vary(sorting_env):
     assert np.abs(runs[0] - runs[1]).max() > 1.0  # degrees
 
 
-def test_prose_rule_demonstrations_follow_the_rule():
+def test_formula_rule_demonstrations_follow_the_rule():
     from conceptact.sim.env import make_env
 
-    env = make_env("sorting", rule="prose", cameras=(), terminate_on_success=False)
-    config = env.task.configuration("rectangle-green-3")
-    assert config.target == "A"  # the formula rule says B
+    env = make_env("sorting", rule="formula", cameras=(), terminate_on_success=False)
+    config = env.task.configuration("cylinder-blue-3")
+    assert config.target == "A"  # the default rule, prose, says B
     assert demo_episode(env, config.id)["score"] == 3

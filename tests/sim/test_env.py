@@ -27,8 +27,8 @@ def test_observation_and_action_contract(camera_env):
     assert env.action_space.shape == (6,) and env.action_space.high[5] == 100.0
     assert 0.0 <= obs[OBS_STATE][5] <= 100.0
     assert info["config_id"] == "cylinder-blue-1" and info["score"] == 0 and info["max_score"] == 3
-    assert info["description"] == "Pick up the blue cylinder at location 1 and place it in area A"
-    assert info["concepts"]["target"] == "A"
+    assert info["description"] == "Pick up the blue cylinder at location 1 and place it in area B"  # prose
+    assert info["concepts"]["target"] == "B"
 
 
 def test_position_control_tracks_degrees(sorting_env):

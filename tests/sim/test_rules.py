@@ -6,7 +6,7 @@ import pytest
 
 from conceptact.sim import get_task
 from conceptact.sim.ordering import HELD_OUT, enumerate_stacks
-from conceptact.sim.sorting import target_area
+from conceptact.sim.sorting import consistent_rules, target_area
 
 # (shape, color) -> area, written out by hand from SPEC §3 / the paper's equation and prose.
 FORMULA = {
@@ -47,10 +47,37 @@ def test_sorting_truth_table(rule, table):
         assert c.description == f"Pick up the {obj['color']} {obj['shape']} {where} and place it in area {c.target}"
 
 
-def test_sorting_default_rule_is_formula_and_unknown_rule_fails():
-    assert get_task("sorting").rule == "formula"
+def test_sorting_default_rule_is_prose_and_unknown_rule_fails():
+    """prose is the rule under which the held-out objects are answerable from the training data (SPEC §3)."""
+    assert get_task("sorting").rule == "prose" == get_task("sorting", None).rule
+    assert target_area("cube", "red") == "A" and target_area("rectangle", "yellow") == "B"
     with pytest.raises(ValueError, match="rule"):
         get_task("sorting", rule="vibes")
+
+
+def test_only_prose_makes_the_held_out_objects_answerable_from_the_training_split():
+    """The reason prose is the default: under it every training red object goes to A (the red cube's answer)
+    and every training yellow object to B (the yellow rectangle's); under formula no training red object
+    goes to A, so the data cannot say that the red cube does.
+    """
+
+    def targets(rule, colour):
+        return {
+            c.target for c in get_task("sorting", rule).configurations_for("train") if c.concepts["color"] == colour
+        }
+
+    assert targets("prose", "red") == {"A"} and targets("prose", "yellow") == {"B"}
+    assert targets("formula", "red") == {"B"}
+    assert get_task("sorting", "formula").configuration("cube-red-1").target == "A"
+
+
+@pytest.mark.parametrize("rule", ["prose", "formula"])
+def test_a_datasets_targets_tell_its_rule(rule):
+    episodes = [dict(c.concepts) for c in get_task("sorting", rule).configurations_for("train")]
+    assert consistent_rules(episodes) == [rule]
+    assert consistent_rules([{"shape": "cube", "color": "yellow", "target": "B"}]) == ["prose", "formula"]
+    assert consistent_rules([{"shape": "cube", "color": "yellow"}]) == ["prose", "formula"]  # no target: no say
+    assert consistent_rules([{"shape": "cube", "color": "yellow", "target": "A"}]) == []
 
 
 def test_sorting_split():

@@ -1,10 +1,12 @@
 """Training runs end to end on a tiny synthetic dataset: resume, logs, errors, overrides."""
 
+import dataclasses
 import json
 
 import pytest
 import torch
 
+from conceptact.data import LeRobotDataset
 from conceptact.evaluation import EvalConfig
 from conceptact.policies import load_policy
 from conceptact.policies.common.pretrained import CheckpointError
@@ -162,7 +164,7 @@ def test_periodic_simulation_eval_is_logged(tmp_path, method):
     if method == "lav-act":  # trained on the dataset's own descriptions, the task's generic one filled in
         policy = load_policy(tmp_path / "run" / "checkpoints" / "0000002" / "pretrained_model")
         known = set(policy.embeddings.known)  # the training episodes' description, then the evaluated ones'
-        assert "Pick up the green cube at location 1 and place it in area A" in known
+        assert "Pick up the green cube at location 1 and place it in area B" in known
         assert policy.config.generic_description == "Pick up the object and place it in the correct area"
 
 
@@ -287,3 +289,27 @@ def test_keep_checkpoints_prunes_older_ones_and_resume_still_works(tmp_path, dat
     assert result.step == 8 and sorted(p.name for p in (run / "checkpoints").iterdir()) == ["0000008", "last"]
     with pytest.raises(ValueError, match="keep_checkpoints=-1"):
         TrainConfig(keep_checkpoints=-1)
+
+
+def test_the_rule_comes_from_the_data_and_a_run_never_resumes_under_another(tmp_path):
+    from conceptact.sim.collect import collect_demonstrations
+    from conceptact.training.setup import dataset_rule
+
+    ds = tmp_path / "formula"
+    collect_demonstrations("sorting", ds, configs=["cube-green-1"], rule="formula", video_codec="h264", progress=False)
+    assert LeRobotDataset(ds).concepts.source == {"task": "sorting", "rule": "formula"}
+    cfg = tiny_config(ds, tmp_path / "run", steps=2, save_every=1, holdout=0.0)
+    train(cfg)  # eval.rule unset: the data's rule, not the default (prose)
+    saved, policy_dict = load_run_config(tmp_path / "run")
+    assert saved.eval.task == "sorting" and saved.eval.rule == "formula"
+    saved.steps = 3
+    prose = dataclasses.replace(saved, eval=saved.eval.replace(rule="prose"))
+    with pytest.warns(UserWarning, match="collected under 'formula'"):
+        with pytest.raises(ValueError, match="started under the sorting rule 'formula' and cannot be resumed"):
+            train(prose, resume=True, policy_config_dict=policy_dict)
+    # concepts.json written before the rule was recorded: the targets tell it (cube-green → A only by formula)
+    path = ds / "meta" / "concepts.json"
+    data = json.loads(path.read_text())
+    del data["source"]
+    path.write_text(json.dumps(data))
+    assert dataset_rule([LeRobotDataset(ds)], "sorting") == "formula"

@@ -18,7 +18,7 @@ def register(subparsers) -> None:
     p.add_argument("--split", choices=(*SPLITS, "all"), default="train")
     p.add_argument("--episodes-per-config", type=int, default=1, metavar="N")
     p.add_argument("--out", type=Path, required=True, help="dataset directory to create")
-    p.add_argument("--rule", default=None, help="sorting rule variant: formula (default) or prose")
+    p.add_argument("--rule", default=None, help="sorting rule variant: prose (default) or formula")
     p.add_argument("--configs", nargs="+", default=None, metavar="ID", help="only these configurations")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--image-size", type=int, nargs=2, default=(96, 128), metavar=("H", "W"))

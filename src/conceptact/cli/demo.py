@@ -11,6 +11,9 @@ def register(sub) -> None:
     p.add_argument("--methods", nargs="+", default=None, help="default: act conceptact")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
+        "--rule", choices=("prose", "formula"), default=None, help="sorting rule to collect and score under (prose)"
+    )
+    p.add_argument(
         "--workers",
         type=int,
         default=None,
@@ -23,7 +26,13 @@ def register(sub) -> None:
 def run(args) -> int:
     from conceptact.experiments.demo import DemoConfig, format_table, run_demo
 
-    values = {"out": args.out, "seed": args.seed, "progress": not args.no_progress, "workers": args.workers}
+    values = {
+        "out": args.out,
+        "seed": args.seed,
+        "rule": args.rule,
+        "progress": not args.no_progress,
+        "workers": args.workers,
+    }
     if args.steps is not None:
         values["steps"] = args.steps
     if args.episodes_per_config is not None:

@@ -9,6 +9,7 @@ never receives concepts. ``--video DIR`` writes one mp4 per episode (both camera
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from conceptact.sim.tasks import SPLITS, task_names
@@ -57,7 +58,11 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="print eval.json to stdout instead of the table")
     p.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i")
     p.add_argument("--out", type=Path, default=None, metavar="FILE", help="results file (default DIR/eval.json)")
-    p.add_argument("--rule", default=None, help="sorting rule variant: formula (default) or prose")
+    p.add_argument(
+        "--rule",
+        default=None,
+        help="sorting rule variant: prose or formula (default: the rule the policy was trained under, else prose)",
+    )
     p.add_argument("--configs", nargs="+", default=None, metavar="ID", help="only these configurations")
     p.add_argument("--max-steps", type=int, default=None, metavar="T", help="override the task's episode length")
     p.add_argument(
@@ -78,12 +83,13 @@ def run(args) -> int:
     from conceptact.policies import load_policy
     from conceptact.training.checkpoint import resolve_policy_dir
 
+    args.checkpoint = resolve_policy_dir(args.checkpoint)
     config = EvalConfig(  # validates every value (episodes ≥ 1, …) with the flag's field named
         task=args.task,
         split=args.split,
         episodes=args.episodes,
         seed=args.seed,
-        rule=args.rule,
+        rule=_rule(args.checkpoint, args.task, args.rule),
         configs=args.configs,
         n_action_steps=args.n_action_steps,
         temporal_ensemble=args.temporal_ensemble,
@@ -91,7 +97,6 @@ def run(args) -> int:
         image_size=args.image_size,
         video_dir=args.video,
     )
-    args.checkpoint = resolve_policy_dir(args.checkpoint)
     policy = load_policy(args.checkpoint, map_location=_device(args.device))
     result = evaluate_policy(policy, config, progress=not args.no_progress and not args.json)
     report = result.to_dict()
@@ -111,6 +116,25 @@ def run(args) -> int:
     print(result.format_table())
     print(f"wrote {out}" + (f" and {result.n_episodes} videos in {args.video}" if args.video else ""))
     return 0
+
+
+def _rule(checkpoint: Path, task: str, asked: str | None) -> str | None:
+    """The rule to score under: the one asked for, else the one the policy learnt; warn when they differ."""
+    from conceptact.sim.tasks import get_task
+    from conceptact.training.checkpoint import read_training_data
+
+    trained = read_training_data(checkpoint) or {}
+    learnt = trained.get("rule") if trained.get("task") == task else None
+    if asked is None:
+        return learnt
+    rule = get_task(task, asked).rule
+    if learnt is not None and rule != learnt:
+        print(
+            f"warning: scoring under the {task} rule {rule!r}, but {checkpoint} was trained on data collected "
+            f"under {learnt!r}: its targets follow that rule",
+            file=sys.stderr,
+        )
+    return asked
 
 
 def _device(name: str) -> str:

@@ -22,7 +22,7 @@ def register(subparsers) -> None:
     p.add_argument("--task", choices=task_names(), required=True)
     p.add_argument("--config", required=True, help="configuration id (see `conceptact tasks show`)")
     p.add_argument("--out", type=Path, required=True, help="output .png or .mp4")
-    p.add_argument("--rule", default=None, help="sorting rule variant: formula (default) or prose")
+    p.add_argument("--rule", default=None, help="sorting rule variant: prose (default) or formula")
     p.add_argument("--camera", choices=CAMERA_CHOICES, default="all")
     p.add_argument("--size", type=int, nargs=2, default=(480, 640), metavar=("H", "W"))
     p.add_argument("--step", type=int, default=0, help="(.png) demonstrator steps to run first")

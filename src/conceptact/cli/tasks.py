@@ -14,7 +14,7 @@ def register(subparsers) -> None:
     sub = p.add_subparsers(dest="tasks_command", required=True, metavar="ACTION")
     show = sub.add_parser("show", help="list a task's configurations with split, target and concepts")
     show.add_argument("task", choices=task_names())
-    show.add_argument("--rule", default=None, help="sorting rule variant: formula (default) or prose")
+    show.add_argument("--rule", default=None, help="sorting rule variant: prose (default) or formula")
     show.add_argument("--split", choices=SPLITS, default=None, help="only this split")
     show.add_argument("--json", action="store_true", help="machine-readable output")
     show.set_defaults(func=run_show)

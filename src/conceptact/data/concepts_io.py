@@ -76,9 +76,13 @@ class ConceptAnnotations:
         schema: ConceptSchema,
         episodes: Mapping[int, Mapping[str, str | int | None]] | None = None,
         num_episodes: int | None = None,
+        source: Mapping[str, str] | None = None,
     ):
         self.schema = schema
         self.num_episodes = num_episodes
+        # Where the values came from when a program wrote them, e.g. the simulator's {"task": "sorting",
+        # "rule": "prose"}: a sorting episode's `target` depends on the rule it was collected under.
+        self.source = _check_source(source)
         self.disk_version: str | None = None  # version of the file these were read from; None: no file
         self._values: dict[int, EpisodeValues] = {}
         for ep, values in (episodes or {}).items():
@@ -191,7 +195,7 @@ class ConceptAnnotations:
         self._values = trial._values
 
     def copy(self) -> ConceptAnnotations:
-        new = ConceptAnnotations(self.schema, num_episodes=self.num_episodes)
+        new = ConceptAnnotations(self.schema, num_episodes=self.num_episodes, source=self.source)
         new._values = {e: dict(v) for e, v in self._values.items()}
         new.disk_version = self.disk_version
         return new
@@ -213,7 +217,7 @@ class ConceptAnnotations:
                 + more
                 + "; remove those annotations first"
             )
-        new = ConceptAnnotations(schema, num_episodes=self.num_episodes)
+        new = ConceptAnnotations(schema, num_episodes=self.num_episodes, source=self.source)
         new._values = {e: dict(v) for e, v in self._values.items()}
         new.disk_version = self.disk_version
         return new
@@ -224,6 +228,7 @@ class ConceptAnnotations:
             "version": CONCEPTS_VERSION,
             "schema": self.schema.to_list(),
             "episodes": {str(e): dict(self._values[e]) for e in sorted(self._values)},
+            **({"source": dict(self.source)} if self.source else {}),
         }
 
     @classmethod
@@ -238,7 +243,7 @@ class ConceptAnnotations:
         try:
             schema = ConceptSchema.from_dict(data["schema"])
             episodes = {int(k): v for k, v in (data.get("episodes") or {}).items()}
-            return cls(schema, episodes, num_episodes=num_episodes)
+            return cls(schema, episodes, num_episodes=num_episodes, source=data.get("source"))
         except (ValueError, KeyError, TypeError) as err:
             msg = err.args[0] if err.args else err
             raise ValueError(f"{where}: {msg}") from None
@@ -282,6 +287,14 @@ class ConceptAnnotations:
             atomic_write_bytes(path, raw)
             self.disk_version = file_version(raw)
         return path
+
+
+def _check_source(source: Mapping[str, str] | None) -> dict[str, str] | None:
+    if source is None:
+        return None
+    if not isinstance(source, Mapping) or not all(isinstance(k, str) and isinstance(v, str) for k, v in source.items()):
+        raise ValueError(f"'source': expected an object of strings (e.g. task and rule), got {source!r}")
+    return dict(source)
 
 
 def schema_from_values(assignments: Iterable[Mapping[str, str]], order: list[str] | None = None) -> ConceptSchema:

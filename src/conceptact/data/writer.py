@@ -59,13 +59,16 @@ class LeRobotDatasetWriter:
         concept_schema: ConceptSchema | None,
         video_codec: str,
         overwrite: bool,
+        concept_source: Mapping[str, str] | None = None,
     ):
         self.root, self.staging, self.info = root, staging, info
         self.features: dict[str, dict] = info["features"]
         self.user_keys = [k for k in self.features if k not in fmt.DEFAULT_FEATURES]
         self.video_keys = fmt.video_keys(self.features)
         self.video_codec, self.overwrite = video_codec, overwrite
-        self.concepts = ConceptAnnotations(concept_schema) if concept_schema is not None else None
+        self.concepts = None
+        if concept_schema is not None:
+            self.concepts = ConceptAnnotations(concept_schema, source=concept_source)
         self._buffer: dict[str, list[np.ndarray]] = {k: [] for k in self.user_keys}
         self._buffer_tasks: list[str] = []
         self._tasks: dict[str, int] = {}
@@ -84,6 +87,7 @@ class LeRobotDatasetWriter:
         features: Mapping[str, Mapping],
         robot_type: str | None = None,
         concept_schema: ConceptSchema | None = None,
+        concept_source: Mapping[str, str] | None = None,
         video_codec: str = "av1",
         overwrite: bool = False,
         chunks_size: int = fmt.DEFAULT_CHUNK_SIZE,
@@ -109,7 +113,7 @@ class LeRobotDatasetWriter:
         )
         staging = root.parent / f".{root.name}.writing-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         staging.mkdir(parents=True)
-        return cls(root, staging, info, concept_schema, video_codec, overwrite)
+        return cls(root, staging, info, concept_schema, video_codec, overwrite, concept_source)
 
     # --- frames -----------------------------------------------------------------------------------
     def add_frame(self, frame: Mapping[str, object]) -> None:

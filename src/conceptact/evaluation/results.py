@@ -8,6 +8,13 @@ summary all read the same numbers. Definitions:
   (the physics flag the scoring itself reads). For sorting this is exactly score ≥ 1; for ordering, whose
   score only counts stacked objects, it separates "never picked anything up" from "picked up but misplaced".
 - ``normalized_score``: score / max_score, in [0, 1] (what the rliable statistics consume, SPEC §5).
+- Concept predictions are read where the annotator read them, "at the initiation of each episode": at the
+  policy's *first query* (``first_concepts``, and ``concept_accuracy`` in eval.json). The last query's
+  (``concepts``) comes after the object has left its pickup location, when the location can no longer be
+  seen. ``concept_curve`` follows the belief through the episode: per class, the share of steps in each
+  tenth of the episode whose current belief (the latest query's argmax) was right.
+- ``object_type`` groups episodes for the per-object table (sorting: "red cube"; ordering: the object set),
+  and ``outcome`` is the task's account of the final state (sorting: the area the object rests in).
 - ``closing_error_mm``: horizontal distance from the grasp site (between the fingertips) to the nearest
   object's centre at the first step the gripper is commanded to close (below half of its opening), or
   ``None`` if it never closes. The scripted demonstrations close within a few mm; a policy that closes
@@ -21,10 +28,12 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+CURVE_BINS = 10  # tenths of an episode for concept_curve
+
 
 @dataclass
 class ConceptPrediction:
-    """The policy's belief about one concept class at its last query of an episode."""
+    """The policy's belief about one concept class at one query of an episode."""
 
     probs: list[float]  # (C,) probabilities over the class's values
     value: str  # argmax value name
@@ -46,10 +55,15 @@ class EpisodeResult:
     steps: int
     success: bool
     grasped: bool
-    concepts: dict[str, ConceptPrediction] = field(default_factory=dict)  # empty for plain ACT
+    concepts: dict[str, ConceptPrediction] = field(default_factory=dict)  # at the last query; empty for plain ACT
     video: str | None = None
     closing_error_mm: float | None = None
     closing_height_mm: float | None = None
+    first_concepts: dict[str, ConceptPrediction] = field(default_factory=dict)  # at the first query
+    concept_curve: dict[str, list[float | None]] = field(default_factory=dict)  # class → CURVE_BINS shares right
+    object_type: str | None = None
+    held_out: bool = False  # the configuration belongs to the held-out split
+    outcome: dict[str, Any] = field(default_factory=dict)  # the task's account of the final state
 
     @property
     def normalized_score(self) -> float:
@@ -58,8 +72,9 @@ class EpisodeResult:
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
         out["normalized_score"] = self.normalized_score
-        for name, pred in self.concepts.items():
-            out["concepts"][name]["correct"] = pred.correct
+        for key in ("concepts", "first_concepts"):
+            for name, pred in getattr(self, key).items():
+                out[key][name]["correct"] = pred.correct
         return out
 
 
@@ -120,14 +135,62 @@ class EvalResult:
             for cid, es in groups.items()
         }
 
-    def concept_accuracy(self) -> dict[str, float]:
-        """Per class: fraction of episodes whose final argmax matched the configuration (known classes only)."""
+    def concept_accuracy(self, at: str = "first") -> dict[str, float]:
+        """Per class: fraction of episodes whose argmax at the ``first`` (or ``last``) query matched the
+        configuration (classes the task defines only).
+        """
         hits: dict[str, list[float]] = {}
         for e in self.episodes:
-            for name, pred in e.concepts.items():
+            for name, pred in (e.first_concepts if at == "first" else e.concepts).items():
                 if pred.correct is not None:
                     hits.setdefault(name, []).append(float(pred.correct))
         return {name: _mean(v) for name, v in hits.items()}
+
+    def concept_curve(self) -> dict[str, Any]:
+        """``{"fractions": bin centres, class: mean share right per bin}`` over the episodes (None: no data)."""
+        names = list(dict.fromkeys(n for e in self.episodes for n in e.concept_curve))
+        if not names:
+            return {}
+        out: dict[str, Any] = {"fractions": [(b + 0.5) / CURVE_BINS for b in range(CURVE_BINS)]}
+        for name in names:
+            per_bin = zip(*(e.concept_curve[name] for e in self.episodes if name in e.concept_curve))
+            out[name] = [_mean_or_none([v for v in column if v is not None]) for column in per_bin]
+        return out
+
+    def per_object(self) -> dict[str, dict[str, Any]]:
+        """Per object type: how episodes went (grasp, placed, correct, where the object ended) and what the
+        policy read at its first query (counts of each predicted value per class: the confusion row).
+        """
+        groups: dict[str, list[EpisodeResult]] = {}
+        for e in self.episodes:
+            groups.setdefault(e.object_type or e.config_id, []).append(e)
+        table = {}
+        for name, es in groups.items():
+            row: dict[str, Any] = {
+                "held_out": any(e.held_out for e in es),
+                "episodes": len(es),
+                "grasp_rate": _mean([float(e.grasped) for e in es]),
+                "success_rate": _mean([float(e.success) for e in es]),
+                "mean_score": _mean([e.score for e in es]),
+            }
+            areas = [e.outcome["area"] for e in es if "area" in e.outcome]
+            if areas:
+                row["placed_rate"] = _mean([float(a is not None) for a in areas])
+                row["areas"] = {str(a): areas.count(a) for a in dict.fromkeys(areas)}
+            first: dict[str, dict[str, int]] = {}
+            right: dict[str, list[float]] = {}
+            for e in es:
+                for cls, pred in e.first_concepts.items():
+                    counts = first.setdefault(cls, {})
+                    counts[pred.value] = counts.get(pred.value, 0) + 1
+                    if pred.correct is not None:
+                        right.setdefault(cls, []).append(float(pred.correct))
+            if first:
+                row["first_query"] = first
+                row["first_query_accuracy"] = {cls: _mean(v) for cls, v in right.items()}
+                row["truth"] = {cls: p.true for cls, p in es[0].first_concepts.items() if p.true is not None}
+            table[name] = row
+        return table
 
     def summary(self) -> dict[str, Any]:
         """The headline numbers (what ``make demo`` and periodic training evaluation record)."""
@@ -148,10 +211,15 @@ class EvalResult:
         headline["n_episodes"] = headline.pop("episodes")
         return {
             "task": self.task,
+            "rule": self.settings.get("rule"),
             "split": self.split,
             **headline,
             "per_config": self.per_config(),
-            "concept_accuracy": self.concept_accuracy(),
+            "per_object": self.per_object(),
+            "concept_accuracy_at": "first_query",  # files without this key hold the last query's accuracy
+            "concept_accuracy": self.concept_accuracy("first"),
+            "concept_accuracy_last_query": self.concept_accuracy("last"),
+            "concept_accuracy_curve": self.concept_curve(),
             "wall_time_s": self.wall_time_s,
             "settings": dict(self.settings),
             "episodes": [e.to_dict() for e in self.episodes],
@@ -175,12 +243,36 @@ class EvalResult:
         lines.append(f"grasp rate {self.grasp_rate:.0%}, normalised score {self.mean_normalized_score:.3f}")
         acc = self.concept_accuracy()
         if acc:
-            lines.append("concept accuracy: " + ", ".join(f"{k} {v:.0%}" for k, v in acc.items()))
+            lines.append("concept accuracy at the first query: " + ", ".join(f"{k} {v:.0%}" for k, v in acc.items()))
+        lines += ["", format_per_object(self.per_object())]
         return "\n".join(lines)
+
+
+def format_per_object(rows: dict[str, dict[str, Any]]) -> str:
+    """The per-object table: outcome counts and the first query's reading of each concept class."""
+    width = max([len("object"), *(len(n) + 2 for n in rows)])
+    lines = [f"{'object':<{width}}  eps  grasp  placed  correct  areas     first query (value: episodes)"]
+    for name, r in rows.items():
+        areas = ", ".join(f"{a}:{n}" for a, n in r.get("areas", {}).items()) or "-"
+        placed = r.get("placed_rate")
+        first = "; ".join(
+            f"{cls} " + " ".join(f"{v}:{n}" for v, n in sorted(counts.items(), key=lambda kv: -kv[1]))
+            for cls, counts in r.get("first_query", {}).items()
+        )
+        lines.append(
+            f"{name + (' *' if r['held_out'] else ''):<{width}}  {r['episodes']:>3}  {r['grasp_rate']:>5.0%}  "
+            f"{'-' if placed is None else f'{placed:.0%}':>6}  {r['success_rate']:>7.0%}  {areas:<8}  {first or '-'}"
+        )
+    lines.append("* held out")
+    return "\n".join(lines)
 
 
 def _mean(values: list[float]) -> float:
     return float(sum(values) / len(values)) if values else 0.0
+
+
+def _mean_or_none(values: list[float]) -> float | None:
+    return _mean(values) if values else None
 
 
 def _median(values: list[float]) -> float | None:

@@ -19,7 +19,7 @@ import numpy as np
 
 from conceptact.constants import OBS_STATE, TASK
 from conceptact.evaluation.config import EvalConfig
-from conceptact.evaluation.results import ConceptPrediction, EpisodeResult, EvalResult
+from conceptact.evaluation.results import CURVE_BINS, ConceptPrediction, EpisodeResult, EvalResult
 from conceptact.sim.tasks import Configuration, Task, get_task
 
 
@@ -82,11 +82,13 @@ def run_episode(policy, env, config: Configuration, seed: int, episode: int = 0,
     policy.reset()
     truth = dict(info["concepts"])
     steps, done, video_path, closing = 0, False, None, ClosingMonitor(env)
+    beliefs = ConceptTracker(policy, truth)
     try:
         while not done:
             # The configuration's own description rides along as LeRobot's `task` field: LAV-ACT reads it
             # (or replaces it by its generic one); every other method ignores it.
             action = policy.select_action({**obs, TASK: config.description})  # (A,)
+            beliefs.update()
             if video is not None:
                 video.add(obs, steps, info["score"], info["max_score"], _overlay(policy, truth))
             action = action.detach().cpu().numpy()
@@ -101,6 +103,7 @@ def run_episode(policy, env, config: Configuration, seed: int, episode: int = 0,
         if video is not None:
             video.abort()
         raise
+    objects = env.scene.object_states()
     return EpisodeResult(
         episode=episode,
         config_id=config.id,
@@ -109,12 +112,45 @@ def run_episode(policy, env, config: Configuration, seed: int, episode: int = 0,
         max_score=int(info["max_score"]),
         steps=steps,
         success=bool(info["is_success"]),
-        grasped=any(o.grasped for o in env.scene.object_states()),
+        grasped=any(o.grasped for o in objects),
         concepts=concept_predictions(policy, truth),
         video=video_path,
         closing_error_mm=closing.error_mm,
         closing_height_mm=closing.height_mm,
+        first_concepts=beliefs.first,
+        concept_curve=beliefs.curve(),
+        object_type=env.task.object_type(config),
+        held_out=config.split == "eval",
+        outcome=env.task.outcome(config, objects),
     )
+
+
+class ConceptTracker:
+    """The policy's concept beliefs through an episode: the first query's in full, and per step whether the
+    current belief (the latest query's argmax) was right, binned into tenths of the episode.
+    """
+
+    def __init__(self, policy, truth: dict[str, str]):
+        self.policy, self.truth = policy, truth
+        self.first: dict[str, ConceptPrediction] = {}
+        self.right: dict[str, list[bool]] = {}  # class → one flag per step
+
+    def update(self) -> None:
+        beliefs = concept_predictions(self.policy, self.truth)
+        if not self.first:
+            self.first = beliefs
+        for name, pred in beliefs.items():
+            if pred.correct is not None:
+                self.right.setdefault(name, []).append(pred.correct)
+
+    def curve(self) -> dict[str, list[float | None]]:
+        out = {}
+        for name, flags in self.right.items():
+            bins: list[list[bool]] = [[] for _ in range(CURVE_BINS)]
+            for t, ok in enumerate(flags):
+                bins[t * CURVE_BINS // len(flags)].append(ok)
+            out[name] = [sum(b) / len(b) if b else None for b in bins]
+        return out
 
 
 class ClosingMonitor:

@@ -13,21 +13,25 @@ def ensure_demonstrations(
     configs: Sequence[str] | None = None,
     seed: int = 0,
     progress: bool = True,
+    rule: str | None = None,
 ) -> Path:
     """A LeRobot dataset of ``task``'s training configurations at ``path``: reused when it already holds the
-    expected number of episodes (collection is deterministic in ``seed``), else collected afresh.
+    expected number of episodes under the same rule (collection is deterministic in ``seed``), else collected
+    afresh.
     """
     from conceptact.data import LeRobotDataset
     from conceptact.sim import get_task
     from conceptact.sim.collect import collect_demonstrations
+    from conceptact.training.setup import dataset_rule
 
-    configs = list(configs or [c.id for c in get_task(task).configurations_for("train")])
+    resolved = get_task(task, rule)
+    configs = list(configs or [c.id for c in resolved.configurations_for("train")])
     expected = len(configs) * episodes_per_config
     if path.exists():
         try:
             ds = LeRobotDataset(path)
-            if ds.num_episodes == expected:
-                print(f"reusing {path} ({ds.num_episodes} episodes)", flush=True)
+            if ds.num_episodes == expected and dataset_rule([ds], task) in (resolved.rule, None):
+                print(f"reusing {path} ({ds.num_episodes} episodes, rule {resolved.rule})", flush=True)
                 return path
         except (ValueError, FileNotFoundError, KeyError):
             pass  # incomplete or from other settings: collect afresh
@@ -39,6 +43,7 @@ def ensure_demonstrations(
             episodes_per_config=episodes_per_config,
             configs=configs,
             seed=seed,
+            rule=resolved.rule,
             overwrite=True,
             progress=progress,
         ),

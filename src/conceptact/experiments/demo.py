@@ -5,10 +5,12 @@ Everything lands in one output folder (default ``demo_output/``)::
 
     dataset/                 LeRobot v3.0 sorting demonstrations with concepts (reused when complete)
     runs/<method>/           training runs (config, metrics.jsonl, TensorBoard, checkpoints)
-    report/summary.json      {"methods": {m: {mean_score, success_rate, grasp_rate, episodes,
+    report/summary.json      {"methods": {m: {mean_score, success_rate, grasp_rate, episodes, per_object,
+                                                  concept_accuracy (at the first query),
                                                   "train_configs": {the same on training configurations}}},
-                              "wall_time_s", "config"}
-    report/training_curves.png, report/videos/<method>/…mp4,
+                              "task", "rule", "wall_time_s", "config"}
+    report/training_curves.png, report/concept_curves.png (concept accuracy along the episode),
+    report/videos/<method>/…mp4,
     report/eval_<method>.json (held-out), report/eval_<method>_train_configs.json
 """
 
@@ -21,7 +23,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from conceptact.atomic import atomic_write_bytes
-from conceptact.choices import TaskName, check_choice
+from conceptact.choices import Rule, TaskName, check_choice
 from conceptact.evaluation.config import EvalConfig
 from conceptact.workers import map_in_processes, worker_count
 
@@ -30,6 +32,9 @@ from conceptact.workers import map_in_processes, worker_count
 class DemoConfig:
     out: str = "demo_output"
     task: TaskName = "sorting"
+    # Sorting rule the demonstrations are collected and scored under; None: the task's default (prose, the
+    # rule whose held-out objects the training data can answer: sim/sorting.py). Saved resolved.
+    rule: Rule | None = None
     episodes_per_config: int = 2  # 40 training configurations × 2 = 80 demonstrations
     steps: int = 5000  # per method, the methods side by side: ≈ 15–17 min (docs/learning.md, README)
     batch_size: int = 8
@@ -50,7 +55,16 @@ class DemoConfig:
 
     def __post_init__(self) -> None:
         check_choice("DemoConfig.task", self.task, TaskName)
+        check_choice("DemoConfig.rule", self.rule, Rule, optional=True)
         self.eval = EvalConfig.from_dict(self.eval, where="DemoConfig.eval")
+        from conceptact.sim.tasks import get_task
+
+        self.rule = get_task(self.task, self.rule).rule
+        if self.eval.rule is not None and get_task(self.task, self.eval.rule).rule != self.rule:
+            raise ValueError(
+                f"DemoConfig.eval.rule={self.eval.rule!r} differs from DemoConfig.rule={self.rule!r}: the demo "
+                "scores under the rule it collects under (set DemoConfig.rule)"
+            )
         if self.steps < 1 or self.episodes_per_config < 1:
             raise ValueError("DemoConfig: steps and episodes_per_config must be ≥ 1")
         if self.workers is not None and self.workers < 1:
@@ -73,17 +87,26 @@ def run_demo(cfg: DemoConfig) -> dict:
     finally:
         if progress is not None:
             progress.close()
-    results = {m: r for m, (r, _) in zip(cfg.methods, outcomes)}
-    curves = {m: c for m, (_, c) in zip(cfg.methods, outcomes)}
-    from conceptact.experiments.plots import plot_training_curves
+    results = {m: r for m, (r, _, _) in zip(cfg.methods, outcomes)}
+    curves = {m: c for m, (_, c, _) in zip(cfg.methods, outcomes)}
+    beliefs = {m: b for m, (_, _, b) in zip(cfg.methods, outcomes) if any(b.values())}
+    from conceptact.experiments.plots import plot_concept_curves, plot_training_curves
 
     plot_training_curves(curves, report / "training_curves.png")
-    summary = {"methods": results, "wall_time_s": round(time.perf_counter() - start, 1), "config": asdict(cfg)}
+    if beliefs:
+        plot_concept_curves(beliefs, report / "concept_curves.png")
+    summary = {
+        "methods": results,
+        "task": cfg.task,
+        "rule": cfg.rule,
+        "wall_time_s": round(time.perf_counter() - start, 1),
+        "config": asdict(cfg),
+    }
     atomic_write_bytes(report / "summary.json", json.dumps(summary, indent=2).encode())
     return summary
 
 
-def _method_job(job: tuple) -> tuple[dict, list[dict]]:
+def _method_job(job: tuple) -> tuple[dict, list[dict], dict]:
     """Train one method and evaluate it (a worker's whole share of the demo)."""
     cfg, method, dataset, out = job
     run_dir = train_method(cfg, method, dataset, out / "runs" / method)
@@ -118,7 +141,9 @@ class _StepProgress:
 def collect_dataset(cfg: DemoConfig, path: Path) -> Path:
     from conceptact.experiments.collection import ensure_demonstrations
 
-    return ensure_demonstrations(cfg.task, path, cfg.episodes_per_config, cfg.configs, cfg.seed, cfg.progress)
+    return ensure_demonstrations(
+        cfg.task, path, cfg.episodes_per_config, cfg.configs, cfg.seed, cfg.progress, rule=cfg.rule
+    )
 
 
 def train_method(cfg: DemoConfig, method: str, dataset: Path, run_dir: Path) -> Path:
@@ -151,8 +176,10 @@ def train_method(cfg: DemoConfig, method: str, dataset: Path, run_dir: Path) -> 
     return run_dir
 
 
-def evaluate_method(cfg: DemoConfig, method: str, run_dir: Path, report: Path) -> tuple[dict, list[dict]]:
-    """Held-out configurations (with videos) and training configurations, both without concepts."""
+def evaluate_method(cfg: DemoConfig, method: str, run_dir: Path, report: Path) -> tuple[dict, list[dict], dict]:
+    """Held-out configurations (with videos) and training configurations, both without concepts: the summary,
+    the training records, and the concept curves ({} for plain ACT).
+    """
     from conceptact.evaluation import evaluate_policy
     from conceptact.policies import load_policy
     from conceptact.sim import get_task
@@ -165,11 +192,12 @@ def evaluate_method(cfg: DemoConfig, method: str, run_dir: Path, report: Path) -
         shutil.rmtree(videos)
     held_out_cfg = cfg.eval.replace(
         task=cfg.eval.task or cfg.task,
+        rule=cfg.rule,
         seed=cfg.seed if cfg.eval.seed is None else cfg.eval.seed,
         video_dir=str(videos) if cfg.eval.video_dir is None else cfg.eval.video_dir,
     )
     held_out = evaluate_policy(policy, held_out_cfg, progress=cfg.progress)
-    seen = get_task(held_out_cfg.task).spread_configurations("train", cfg.train_eval_episodes)
+    seen = get_task(held_out_cfg.task, cfg.rule).spread_configurations("train", cfg.train_eval_episodes)
     in_dist_cfg = held_out_cfg.replace(
         split="train", configs=tuple(c.id for c in seen), episodes=cfg.train_eval_episodes, video_dir=None
     )
@@ -182,7 +210,18 @@ def evaluate_method(cfg: DemoConfig, method: str, run_dir: Path, report: Path) -
         f"success {in_dist.success_rate:.0%}",
         flush=True,
     )
-    return {**held_out.summary(), "train_configs": in_dist.summary()}, read_metrics(run_dir)
+    summary = {**_summary(held_out), "train_configs": _summary(in_dist)}
+    beliefs = {"held-out": held_out.concept_curve(), "training configs": in_dist.concept_curve()}
+    return summary, read_metrics(run_dir), beliefs
+
+
+def _summary(result) -> dict:
+    """The headline numbers, the per-object table and the first query's concept accuracy."""
+    return {
+        **result.summary(),
+        "concept_accuracy": result.concept_accuracy(),
+        "per_object": result.per_object(),
+    }
 
 
 def format_table(summary: dict) -> str:
@@ -202,4 +241,16 @@ def format_table(summary: dict) -> str:
             )
         rows.append(f"{method:<14}{cells[0]}  {cells[1]}")
     rows.append(f"wall time {summary['wall_time_s'] / 60:.1f} min")
+    for method, r in summary["methods"].items():
+        for label, part in (("held-out", r), ("training", r.get("train_configs"))):
+            if part is not None:
+                rows += ["", *_per_object_block(method, label, part)]
     return "\n".join(rows)
+
+
+def _per_object_block(method: str, label: str, part: dict) -> list[str]:
+    from conceptact.evaluation.results import format_per_object
+
+    acc = part.get("concept_accuracy") or {}
+    first = (", first-query concept accuracy " + ", ".join(f"{k} {v:.0%}" for k, v in acc.items())) if acc else ""
+    return [f"{method}, {label} configurations{first}", format_per_object(part.get("per_object", {}))]

@@ -53,3 +53,30 @@ def plot_training_curves(runs: dict[str, list[dict]], path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_concept_curves(curves: dict[str, dict[str, dict]], path: Path) -> Path:
+    """Concept accuracy against the fraction of the episode elapsed: one panel per (method, configurations),
+    one line per concept class. ``curves[method][label]`` is an ``EvalResult.concept_curve()``.
+    """
+    panels = [(m, label, c) for m, by_label in curves.items() for label, c in by_label.items() if c]
+    if not panels:
+        raise ValueError("plot_concept_curves: no concept predictions to plot (plain ACT only?)")
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False, sharey=True)
+    for ax, (method, label, curve) in zip(axes[0], panels):
+        fractions = curve["fractions"]
+        for i, (name, values) in enumerate((k, v) for k, v in curve.items() if k != "fractions"):
+            points = [(f, v) for f, v in zip(fractions, values) if v is not None]
+            if points:
+                ax.plot(*zip(*points), marker="o", markersize=3, label=name, color=f"C{i}")
+        ax.set_title(f"{method}: {label}")
+        ax.set_xlabel("fraction of the episode elapsed")
+        ax.set_ylim(-0.03, 1.03)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("concept accuracy (argmax)")
+    axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -239,11 +239,21 @@ def poi_estimates(view: View, reps: int, confidence: float, seed: int) -> dict:
     return out
 
 
+def first_query_accuracy(result: dict) -> dict[str, float] | None:
+    """An eval.json's concept accuracy at the episode's first query, or None when the file only has the last
+    query's (older files: read after the object left its location, so it says nothing about the concepts).
+    """
+    if result.get("concept_accuracy_at") != "first_query":
+        return None
+    return result.get("concept_accuracy") or {}
+
+
 def concept_accuracy(
     sweep_dir: Path, rows: list[dict], tasks: list[str], methods: Mapping[str, object]
 ) -> tuple[dict, list[dict]]:
     """``{task: {method: {class: {mean, cells}}}}`` from each finished cell's final eval.json (held-out
-    configurations), averaged over seeds and fractions; and the cells skipped, with why. Only cells of a
+    configurations, at the episode's first query), averaged over seeds and fractions; and the cells skipped,
+    with why. Only cells of a
     policy that predicts concepts are read: a plain-ACT cell has none to miss.
     """
     from conceptact.policies import CONCEPT_METHODS  # torch: only when a report is made
@@ -254,7 +264,7 @@ def concept_accuracy(
     for cell, (task, method) in finished.items():
         path = sweep_dir / "runs" / cell / "eval.json"
         try:
-            accuracy = json.loads(path.read_text()).get("concept_accuracy") or {}
+            accuracy = first_query_accuracy(json.loads(path.read_text()))
         except FileNotFoundError:
             skipped.append(
                 {"view": "concept_accuracy", "task": task, "method": method, "cell": cell, "reason": f"no {path}"}
@@ -262,6 +272,10 @@ def concept_accuracy(
             continue
         except (json.JSONDecodeError, UnicodeDecodeError, AttributeError) as err:
             why = f"{path} unreadable ({err})"
+            skipped.append({"view": "concept_accuracy", "task": task, "method": method, "cell": cell, "reason": why})
+            continue
+        if accuracy is None:
+            why = f"{path} holds the last query's accuracy only (written before the first query was recorded)"
             skipped.append({"view": "concept_accuracy", "task": task, "method": method, "cell": cell, "reason": why})
             continue
         for name, value in accuracy.items():
@@ -363,7 +377,7 @@ def render_markdown(report: dict, sweep_dir: Path) -> str:
         "",
         _aggregate_table(report),
         "",
-        "## Concept-prediction accuracy (held-out configurations, final evaluation)",
+        "## Concept-prediction accuracy (held-out configurations, final evaluation, first query)",
         "",
         _concept_table(report),
     ]
@@ -415,7 +429,7 @@ def _aggregate_table(report: dict) -> str:
 def _concept_table(report: dict) -> str:
     accuracy = report["concept_accuracy"]
     if not accuracy:
-        return "No cell's eval.json has concept accuracies."
+        return "No cell's eval.json has concept accuracies at the first query."
     lines = _header(["Task", "Method", "Concept class", "Accuracy", "Cells"])
     for task, by_method in accuracy.items():
         for method, by_class in by_method.items():
@@ -465,10 +479,16 @@ def _excluded_lines(excluded: list[dict]) -> list[str]:
     lines, no_eval = [], {}
     for e in excluded:
         if e["view"] == "concept_accuracy":
-            no_eval.setdefault((e["task"], e["method"]), []).append(e["cell"])
+            last_only = "last query" in e["reason"]
+            no_eval.setdefault((e["task"], e["method"], last_only), []).append(e["cell"])
             continue
         what = ", ".join(f"{k} {e[k]}" for k in ("task", "method", "seed", "stratum") if k in e)
         lines.append(f"- {e['view'].replace('_', ' ')}: {what}: {e['reason']}")
-    for (task, method), cells in no_eval.items():
-        lines.append(f"- concept accuracy: {task}, {method}: {len(cells)} cell(s) without a readable eval.json")
+    for (task, method, last_only), cells in no_eval.items():
+        why = (
+            "whose eval.json holds the last query's accuracy only (written before the first query was recorded)"
+            if last_only
+            else "without a readable eval.json"
+        )
+        lines.append(f"- concept accuracy: {task}, {method}: {len(cells)} cell(s) {why}")
     return lines

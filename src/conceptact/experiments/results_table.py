@@ -14,7 +14,8 @@ Columns (``SCHEMA``):
 - ``scores`` (per-episode raw scores), ``max_score`` (3 sorting, 6 ordering), ``normalized_score`` (mean of
   score / max_score), ``success_rate``;
 - ``val_loss`` / ``val_l1``: the hold-out loss logged at that step (null without a hold-out);
-- ``concept_accuracy``: mean over concept classes of the final-query argmax accuracy (null for ACT);
+- ``concept_accuracy``: mean over concept classes of the first query's argmax accuracy (null for ACT, and for
+  evaluations written before the first query was recorded);
 - ``recorded_at``: ISO time the row was written.
 """
 

@@ -23,7 +23,7 @@ from pathlib import Path
 from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments.results_table import FAILED, OK, ResultsTable
 from conceptact.experiments.sweep_cell import CellJob, CellOutcome
-from conceptact.experiments.sweep_config import GRID_FIELDS, Cell, SweepConfig, protocol
+from conceptact.experiments.sweep_config import GRID_FIELDS, Cell, SweepConfig, protocol, sorting_rule
 
 SWEEP_FILE = "sweep.json"
 
@@ -94,6 +94,13 @@ def record_sweep(sweep: SweepConfig, out: Path) -> None:
             saved = json.loads(path.read_text())
         except json.JSONDecodeError as err:
             raise ValueError(f"{path}: not valid JSON ({err})") from err
+        if sorting_rule(saved) != sorting_rule(current):
+            raise ValueError(
+                f"{out} holds a sweep run under the sorting rule {sorting_rule(saved)!r} ({path}); this sweep "
+                f"asks for {sorting_rule(current)!r}: its cells would mix two rules. Choose another --out, or "
+                f"set [eval] rule = {sorting_rule(saved)!r} to continue that study"
+            )
+        saved = {**saved, "eval": {**(saved.get("eval") or {}), "rule": sorting_rule(saved)}}  # legacy: explicit
         now, before = protocol(current), protocol(saved)
         differ = sorted(k for k in set(now) | set(before) if now.get(k) != before.get(k))
         if differ:
@@ -167,7 +174,7 @@ def _dataset(sweep: SweepConfig, task: str, out: Path, progress: bool) -> Path:
 
     data = sweep.data
     return ensure_demonstrations(
-        task, out / "datasets" / task, data.episodes_per_config, data.configs, data.seed, progress
+        task, out / "datasets" / task, data.episodes_per_config, data.configs, data.seed, progress, sweep.eval.rule
     )
 
 

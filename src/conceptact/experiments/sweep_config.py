@@ -109,6 +109,10 @@ class SweepConfig:
         check_choice("sweep preset", self.preset, Preset)
         if isinstance(self.eval, dict):
             self.eval = EvalConfig.from_dict(self.eval, where="sweep [eval]")
+        if self.eval.rule is None:  # recorded resolved in sweep.json (ordering has one rule set and ignores it)
+            from conceptact.sim.sorting import DEFAULT_RULE
+
+            self.eval = self.eval.replace(rule=DEFAULT_RULE)
         if isinstance(self.data, dict):
             self.data = _data_spec(self.data)
         for name in GRID_FIELDS:
@@ -161,6 +165,15 @@ class SweepConfig:
 def protocol(sweep: dict[str, Any]) -> dict[str, Any]:
     """Of a sweep's dict: everything that decides how a cell trains and is scored (all but grid and name)."""
     return {k: v for k, v in sweep.items() if k not in (*GRID_FIELDS, "name")}
+
+
+def sorting_rule(sweep: dict[str, Any]) -> str:
+    """The sorting rule a saved sweep.json ran under; files from before it was recorded ran under the default
+    of their day, ``formula``.
+    """
+    from conceptact.sim.sorting import LEGACY_RULE
+
+    return (sweep.get("eval") or {}).get("rule") or LEGACY_RULE
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 Public API::
 
-    task = get_task("sorting", rule="formula")       # rules, configurations, splits, scoring
+    task = get_task("sorting", rule="prose")         # rules, configurations, splits, scoring
     env = make_env("sorting", image_size=(96, 128))   # gymnasium env; also gym.make("conceptact/Sorting-v0")
     demo = ScriptedDemonstrator(env, rng=np.random.default_rng(0))
 

@@ -115,6 +115,7 @@ def collect_demonstrations(
             features=features(env),
             robot_type="so100",
             concept_schema=env.task.concept_schema,
+            concept_source={"task": env.task.name, "rule": env.task.rule},  # the targets depend on the rule
             video_codec=video_codec,
             overwrite=overwrite,
         )

@@ -147,6 +147,10 @@ def _overlaps(upper: ObjectState, lower: ObjectState, reach: float = 0.035) -> b
 
 
 class OrderingTask(Task):
+    def object_type(self, config: Configuration) -> str:
+        """The object set (its three rotations share it)."""
+        return config.id.split("-")[0]
+
     def score(self, config: Configuration, objects: list[ObjectState]) -> int:
         """2 points per stack position holding the right object; ``objects`` follow ``config.objects``."""
         area = self.layout.areas[0]

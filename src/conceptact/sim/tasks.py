@@ -104,6 +104,14 @@ class Task:
     def score(self, config: Configuration, objects: list[ObjectState]) -> int:
         raise NotImplementedError
 
+    def object_type(self, config: Configuration) -> str:
+        """The group a configuration's episodes are tabled under (per-object results); default: its id."""
+        return config.id
+
+    def outcome(self, config: Configuration, objects: list[ObjectState]) -> dict:
+        """What the final state says beyond the score (why an episode failed); empty unless a task adds it."""
+        return {}
+
 
 _TASK_MODULES = {"sorting": "conceptact.sim.sorting", "ordering": "conceptact.sim.ordering"}
 
@@ -113,7 +121,7 @@ def task_names() -> list[str]:
 
 
 def get_task(name: str, rule: str | None = None) -> Task:
-    """Build a task by name. ``rule`` picks the sorting rule variant (``formula`` default, ``prose``)."""
+    """Build a task by name. ``rule`` picks the sorting rule variant (``prose`` default, ``formula``)."""
     if name not in _TASK_MODULES:
         raise ValueError(f"unknown task {name!r}; expected one of {task_names()}")
     return importlib.import_module(_TASK_MODULES[name]).make_task(rule)

@@ -6,6 +6,7 @@ mid-save never leaves a half-written checkpoint behind.
 
 from __future__ import annotations
 
+import json
 import random
 import shutil
 import tempfile
@@ -18,6 +19,7 @@ from conceptact.policies.common.pretrained import CheckpointError, atomic_write_
 
 POLICY_DIR = "pretrained_model"
 STATE_FILE = "training_state.pt"
+TRAINING_DATA_FILE = "training_data.json"  # in POLICY_DIR: the datasets, task and rule the policy learnt
 
 
 def rng_state() -> dict:
@@ -35,13 +37,24 @@ def set_rng_state(state: dict) -> None:
         torch.cuda.set_rng_state_all(state["cuda"])
 
 
-def save_checkpoint(run_dir: Path, step: int, policy, optimizer, scheduler) -> Path:
+def read_training_data(policy_dir: Path) -> dict | None:
+    """The ``training_data.json`` a trainer saved beside the policy, or None (exported or older checkpoints)."""
+    path = Path(policy_dir) / TRAINING_DATA_FILE
+    try:
+        return json.loads(path.read_text()) if path.is_file() else None
+    except json.JSONDecodeError as err:
+        raise CheckpointError(f"{path}: not valid JSON ({err})") from err
+
+
+def save_checkpoint(run_dir: Path, step: int, policy, optimizer, scheduler, training_data: dict | None = None) -> Path:
     root = run_dir / "checkpoints"
     root.mkdir(parents=True, exist_ok=True)
     final = root / f"{step:07d}"
     tmp = Path(tempfile.mkdtemp(dir=root, prefix=f".{step:07d}."))
     try:
         policy.save_pretrained(tmp / POLICY_DIR)
+        if training_data is not None:
+            atomic_write_bytes(tmp / POLICY_DIR / TRAINING_DATA_FILE, json.dumps(training_data, indent=2).encode())
         torch.save(
             {
                 "step": step,

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import warnings
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from conceptact.concepts import ConceptSchema
@@ -80,6 +84,69 @@ def simulated_task(schema: ConceptSchema | None) -> str | None:
     if "target" in names:
         return "sorting"
     return None
+
+
+def dataset_rule(datasets: list[LeRobotDataset], task: str) -> str | None:
+    """The rule ``task``'s concepts in the datasets were made under: the ``source`` their concepts.json
+    records, else (files written before it was recorded) the one sorting rule their targets agree with;
+    None when the data cannot tell. Datasets that disagree are refused: one run learns one rule.
+    """
+    from conceptact.sim.tasks import get_task
+
+    found: dict[str, str] = {}
+    for ds in datasets:
+        ann = ds.concepts
+        if ann is None:
+            continue
+        source = ann.source or {}
+        if source.get("task") == task and source.get("rule"):
+            found[str(ds.root)] = get_task(task, source["rule"]).rule
+        elif task == "sorting":
+            from conceptact.sim.sorting import consistent_rules
+
+            rules = consistent_rules(ann.get(e) for e in ann.episodes)
+            if len(rules) == 1:
+                found[str(ds.root)] = rules[0]
+    if len(set(found.values())) > 1:
+        raise ValueError(f"the datasets follow different {task} rules ({found}); train on datasets of one rule")
+    return next(iter(found.values()), None)
+
+
+def resolve_eval_target(cfg, datasets: list[LeRobotDataset]):
+    """``cfg`` with the simulated task and rule its evaluations use made explicit (saved in config.json): the
+    task from the concept classes, the rule from the data. A rule asked for that differs from the data's is
+    allowed (a deliberate test) but warned about: the policy learnt the other rule's targets.
+    """
+    task = cfg.eval.task or simulated_task(dataset_schema(datasets))
+    if task is None:
+        return cfg  # not a simulated task's data: nothing to evaluate in (the trainer says so if asked to)
+    from conceptact.sim.tasks import get_task
+
+    learnt = dataset_rule(datasets, task)
+    rule = get_task(task, cfg.eval.rule or learnt).rule
+    if learnt is not None and rule != learnt:
+        warnings.warn(
+            f"evaluating under the {task} rule {rule!r}, but {datasets[0].root} was collected under {learnt!r}: "
+            "the policy learnt that rule's targets",
+            stacklevel=2,
+        )
+    return dataclasses.replace(cfg, eval=cfg.eval.replace(task=task, rule=rule))
+
+
+def check_resumed_rule(run_dir: Path, cfg) -> None:
+    """A run is resumed under the rule it started with, or not at all (its evaluations would mix two rules)."""
+    path = run_dir / "config.json"
+    if cfg.eval.task != "sorting" or not path.is_file():
+        return
+    from conceptact.sim.sorting import LEGACY_RULE
+
+    saved = json.loads(path.read_text()).get("train", {}).get("eval", {})
+    before = saved.get("rule") or LEGACY_RULE  # configs saved before the rule was recorded: the default then
+    if before != cfg.eval.rule:
+        raise ValueError(
+            f"{run_dir} was started under the sorting rule {before!r} and cannot be resumed under "
+            f"{cfg.eval.rule!r}: its evaluations would mix two rules; start a new run (another --out)"
+        )
 
 
 def check_compatible(config: ACTConfig, datasets: list[LeRobotDataset], where: str) -> None:

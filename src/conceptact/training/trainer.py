@@ -40,7 +40,9 @@ from conceptact.training.sampler import StepBatchSampler
 from conceptact.training.setup import (
     build_run_data,
     check_compatible,
+    check_resumed_rule,
     open_datasets,
+    resolve_eval_target,
     resolve_policy_config,
     simulated_task,
 )
@@ -72,6 +74,9 @@ def train(cfg: TrainConfig, resume: bool = False, policy_config_dict: dict | Non
 def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> TrainResult:
     set_seed(cfg.seed)
     datasets = open_datasets(cfg.datasets)
+    cfg = resolve_eval_target(cfg, datasets)  # the task and rule evaluations use, recorded in config.json
+    if resume:
+        check_resumed_rule(run_dir, cfg)
     if policy_config_dict is not None:  # resume or --config: the saved, resolved policy config wins
         from conceptact.policies.factory import POLICIES
 
@@ -114,6 +119,7 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
     batches = iter(loader)
     for step in range(start, cfg.steps):
         step_start = time.perf_counter()
+        policy.training_step = step  # steps done before this update: a λ schedule reads it
         metrics = average_metrics(train_step(model, policy, optimizer, scheduler, next(batches), cfg, device), info)
         train_time += time.perf_counter() - step_start  # the x-axis of learning curves: no eval, no saving
         done = step + 1
@@ -133,7 +139,7 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
             tic = time.perf_counter()  # the throughput window measures training only
         if done % cfg.save_every == 0 or done == cfg.steps:
             if info.is_main:
-                ckpt = save_checkpoint(run_dir, done, policy, optimizer, scheduler)
+                ckpt = save_checkpoint(run_dir, done, policy, optimizer, scheduler, training_data(cfg))
                 if cfg.keep_checkpoints:
                     prune_checkpoints(run_dir, cfg.keep_checkpoints)
             barrier(info)
@@ -228,6 +234,11 @@ def evaluate_in_sim(policy, cfg: TrainConfig, data, path: Path | None = None) ->
     if path is not None:
         atomic_write_bytes(path, json.dumps(result.to_dict(), indent=2).encode())
     return {**result.summary(), "wall_time_s": result.wall_time_s}
+
+
+def training_data(cfg: TrainConfig) -> dict:
+    """What the policy learnt from, saved beside its weights: an evaluation elsewhere can check its rule."""
+    return {"datasets": list(cfg.datasets), "task": cfg.eval.task, "rule": cfg.eval.rule}
 
 
 def infer_task(schema) -> str:

@@ -43,6 +43,9 @@ class ACTPolicy(nn.Module):
     """
 
     config_class = ACTConfig
+    # The trainer's step count before each update (None outside training): what a loss schedule reads
+    # (the concept methods' λ ramp); plain ACT's loss has none.
+    training_step: int | None = None
     name = "act"
 
     def __init__(self, config: ACTConfig, stats: Mapping[str, Mapping] | None = None):

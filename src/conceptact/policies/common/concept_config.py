@@ -41,6 +41,33 @@ class ConceptConfigMixin:
             raise ValueError(f"{owner}.label_smoothing={self.label_smoothing}: expected 0 ≤ ε < 1")
         if self.concept_weight < 0:
             raise ValueError(f"{owner}.concept_weight={self.concept_weight}: must be ≥ 0")
+        if (self.concept_weight_start is None) != (self.concept_weight_ramp is None):
+            raise ValueError(
+                f"{owner}: concept_weight_start={self.concept_weight_start!r} and concept_weight_ramp="
+                f"{self.concept_weight_ramp!r} go together (a λ schedule needs both; neither: λ constant)"
+            )
+        if self.concept_weight_ramp is not None:
+            ramp = tuple(int(s) for s in self.concept_weight_ramp)
+            if len(ramp) != 2 or not 0 <= ramp[0] <= ramp[1] or self.concept_weight_start < 0:
+                raise ValueError(
+                    f"{owner}.concept_weight_ramp={self.concept_weight_ramp!r}: expected (first, last) training "
+                    f"steps with 0 ≤ first ≤ last, and concept_weight_start ≥ 0"
+                )
+            self.concept_weight_ramp = ramp
+
+    def concept_weight_at(self, step: int | None) -> float:
+        """λ at training step ``step``: ``concept_weight_start`` until the ramp's first step, ``concept_weight``
+        from its last, linear between; ``concept_weight`` without a schedule or without a step (outside training).
+        """
+        if self.concept_weight_ramp is None or step is None:
+            return float(self.concept_weight)
+        first, last = self.concept_weight_ramp
+        if step <= first:
+            return float(self.concept_weight_start)
+        if step >= last:
+            return float(self.concept_weight)
+        t = (step - first) / (last - first)
+        return float(self.concept_weight_start + t * (self.concept_weight - self.concept_weight_start))
 
     @property
     def schema(self) -> ConceptSchema:

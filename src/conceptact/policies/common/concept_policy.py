@@ -30,7 +30,9 @@ class ConceptPolicy(ACTPolicy):
         scores, kind = self._concept_outputs(out)
         total, per_class = concept_loss(scores, targets, self.config.label_smoothing, kind)
         record_concept_metrics(metrics, schema, total, per_class, scores, targets)
-        loss = loss + self.config.concept_weight * total
+        weight = self.config.concept_weight_at(self.training_step)
+        loss = loss + weight * total
+        metrics["concept_weight"] = weight
         metrics["loss"] = float(loss.detach())
         return loss, metrics
 

@@ -19,7 +19,11 @@ class ConceptACTConfig(ConceptConfigMixin, ACTConfig):
 
     # Ordered concept classes with named values (e.g. shape/color/target for Task 1). Fixes layer shapes.
     concept_schema: Any = None
-    concept_weight: float = 0.2  # λ_concept
+    concept_weight: float = 0.2  # λ_concept (after the ramp below, when one is set)
+    # λ schedule (ConceptConfigMixin.concept_weight_at): λ starts at `concept_weight_start` and moves linearly
+    # to `concept_weight` between training steps `concept_weight_ramp` = (first, last). None: λ constant.
+    concept_weight_start: float | None = None
+    concept_weight_ramp: tuple[int, int] | None = None
     # `paper`: cross-entropy of softmax(ĉ), ĉ the mean-pooled attention, as the paper's formula writes it.
     # `nll`: −Σ q log ĉ, since the pooled attention already is a distribution (softmax of it is very flat:
     # its entries lie in [0, 1], so the `paper` loss can never approach 0).

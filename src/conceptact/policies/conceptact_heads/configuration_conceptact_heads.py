@@ -16,7 +16,11 @@ class ConceptACTHeadsConfig(ConceptConfigMixin, ACTConfig):
     concept_schema: Any = None  # ordered classes with named values, as ConceptACTConfig
     concept_hidden_dim: int = 128  # d_concept of Linear_h (paper table: "Concept dimension 128")
     concept_dropout: float = 0.2
-    concept_weight: float = 0.2  # λ_concept
+    concept_weight: float = 0.2  # λ_concept (after the ramp below, when one is set)
+    # λ schedule (ConceptConfigMixin.concept_weight_at): λ starts at `concept_weight_start` and moves linearly
+    # to `concept_weight` between training steps `concept_weight_ramp` = (first, last). None: λ constant.
+    concept_weight_start: float | None = None
+    concept_weight_ramp: tuple[int, int] | None = None
     label_smoothing: float = 0.1  # ε
 
     def __post_init__(self) -> None:
