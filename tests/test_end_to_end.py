@@ -149,3 +149,30 @@ def test_demo_job_writes_its_report(tmp_path):
     # A second run reuses the complete dataset instead of collecting again.
     again = run_demo(cfg)
     assert again["methods"].keys() == {"act", "conceptact"}
+
+
+def test_ordering_demo_at_a_toy_size(tmp_path):
+    """`conceptact demo --task ordering`: two training configurations, a few steps, the per-position report."""
+    cfg = DemoConfig(
+        out=str(tmp_path / "demo"),
+        task="ordering",
+        configs=("s01-123", "s01-231"),
+        episodes_per_config=1,
+        steps=2,
+        batch_size=4,
+        eval=EvalConfig(episodes=1, max_steps=10, video_episodes=0),
+        train_eval_episodes=1,
+        progress=False,
+        policy=dict(TINY_POLICY),
+    )
+    summary = run_demo(cfg)
+    assert summary["task"] == "ordering" and summary["rule"] == "default"
+    first_held_out = get_task("ordering").configurations_for("eval")[0]
+    for method, result in summary["methods"].items():
+        assert result["max_score"] == 6 and result["episodes"] == 1
+        assert set(result["position_rates"]) == {"bottom", "middle", "top", "first_pick"}
+        assert list(result["per_object"]) == [first_held_out.id.split("-")[0]]
+        assert bool(result["concept_accuracy"]) == (method == "conceptact")
+        assert "ordering" in result["concept_accuracy"] or method == "act"
+    table = format_table(summary)
+    assert "b0%" in table or "b100%" in table

@@ -173,3 +173,22 @@ def test_empty_result_is_all_zero():
         "median_closing_error_mm": None,
         "median_closing_height_mm": None,
     }
+
+
+def test_position_rates_and_first_pick_from_ordering_outcomes():
+    def outcome(bottom, middle, top, first):
+        flags = {"bottom": bottom, "middle": middle, "top": top}
+        positions = {k: {"zone": "1", "picked": True, "in_area": True, "at_position": v} for k, v in flags.items()}
+        return {"positions": positions, "stack": [], "first_pick": "1", "first_pick_correct": first}
+
+    episodes = [
+        _episode(0, "s00-123", 6, True, object_type="s00", outcome=outcome(True, True, True, True)),
+        _episode(1, "s00-231", 2, True, object_type="s00", outcome=outcome(True, False, False, True)),
+        _episode(2, "s01-123", 0, False, object_type="s01", outcome=outcome(False, False, False, False)),
+        _episode(3, "s01-312", 4, True, object_type="s01", outcome=outcome(True, True, False, False)),
+    ]
+    result = EvalResult("ordering", "eval", {}, episodes)
+    assert result.position_rates() == {"bottom": 0.75, "middle": 0.5, "top": 0.25, "first_pick": 0.5}
+    assert result.to_dict()["position_rates"] == result.position_rates()
+    assert result.per_object()["s01"]["position_rates"] == {"bottom": 0.5, "middle": 0.5, "top": 0.0, "first_pick": 0.0}
+    assert EvalResult("sorting", "eval", {}, [_episode(0, "a", 3, True, outcome={"area": "A"})]).position_rates() == {}

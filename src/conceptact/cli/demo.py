@@ -4,12 +4,13 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="collect sorting demos, train ACT and ConceptACT (cpu preset), evaluate, report")
+    p = sub.add_parser("demo", help="collect demos, train ACT and ConceptACT (cpu preset), evaluate, report")
     p.add_argument("--out", default="demo_output", help="output folder (its runs/ and report/ are replaced)")
     p.add_argument("--steps", type=int, default=None, help="training steps per method")
     p.add_argument("--episodes-per-config", type=int, default=None, help="demonstrations per training configuration")
     p.add_argument("--methods", nargs="+", default=None, help="default: act conceptact")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--task", choices=("sorting", "ordering"), default="sorting", help="the benchmark task (sorting)")
     p.add_argument(
         "--rule", choices=("prose", "formula"), default=None, help="sorting rule to collect and score under (prose)"
     )
@@ -29,6 +30,7 @@ def run(args) -> int:
     values = {
         "out": args.out,
         "seed": args.seed,
+        "task": args.task,
         "rule": args.rule,
         "progress": not args.no_progress,
         "workers": args.workers,

@@ -177,6 +177,8 @@ class EvalResult:
             if areas:
                 row["placed_rate"] = _mean([float(a is not None) for a in areas])
                 row["areas"] = {str(a): areas.count(a) for a in dict.fromkeys(areas)}
+            if any("positions" in e.outcome for e in es):
+                row["position_rates"] = _position_rates(es)
             first: dict[str, dict[str, int]] = {}
             right: dict[str, list[float]] = {}
             for e in es:
@@ -191,6 +193,12 @@ class EvalResult:
                 row["truth"] = {cls: p.true for cls, p in es[0].first_concepts.items() if p.true is not None}
             table[name] = row
         return table
+
+    def position_rates(self) -> dict[str, float]:
+        """Ordering: per stack position, the share of episodes whose right object ended there; and the share
+        whose first grasp was the bottom object (``first_pick``). Empty for tasks without stack positions.
+        """
+        return _position_rates(self.episodes)
 
     def summary(self) -> dict[str, Any]:
         """The headline numbers (what ``make demo`` and periodic training evaluation record)."""
@@ -216,6 +224,7 @@ class EvalResult:
             **headline,
             "per_config": self.per_config(),
             "per_object": self.per_object(),
+            "position_rates": self.position_rates(),
             "concept_accuracy_at": "first_query",  # files without this key hold the last query's accuracy
             "concept_accuracy": self.concept_accuracy("first"),
             "concept_accuracy_last_query": self.concept_accuracy("last"),
@@ -252,8 +261,11 @@ def format_per_object(rows: dict[str, dict[str, Any]]) -> str:
     """The per-object table: outcome counts and the first query's reading of each concept class."""
     width = max([len("object"), *(len(n) + 2 for n in rows)])
     lines = [f"{'object':<{width}}  eps  grasp  placed  correct  areas     first query (value: episodes)"]
+    # sorting: areas = where the object ended (A:n, B:n, None:n); ordering: b/m/t = bottom/middle/top right,
+    # f = first pick right
     for name, r in rows.items():
-        areas = ", ".join(f"{a}:{n}" for a, n in r.get("areas", {}).items()) or "-"
+        areas = ", ".join(f"{a}:{n}" for a, n in r.get("areas", {}).items())
+        areas = areas or " ".join(f"{k[0]}{v:.0%}" for k, v in r.get("position_rates", {}).items()) or "-"
         placed = r.get("placed_rate")
         first = "; ".join(
             f"{cls} " + " ".join(f"{v}:{n}" for v, n in sorted(counts.items(), key=lambda kv: -kv[1]))
@@ -269,6 +281,16 @@ def format_per_object(rows: dict[str, dict[str, Any]]) -> str:
 
 def _mean(values: list[float]) -> float:
     return float(sum(values) / len(values)) if values else 0.0
+
+
+def _position_rates(episodes: list[EpisodeResult]) -> dict[str, float]:
+    outcomes = [e.outcome for e in episodes if "positions" in e.outcome]
+    if not outcomes:
+        return {}
+    names = list(outcomes[0]["positions"])
+    rates = {n: _mean([float(o["positions"][n]["at_position"]) for o in outcomes]) for n in names}
+    rates["first_pick"] = _mean([float(o["first_pick_correct"]) for o in outcomes])
+    return rates
 
 
 def _mean_or_none(values: list[float]) -> float | None:

@@ -217,11 +217,11 @@ def evaluate_method(cfg: DemoConfig, method: str, run_dir: Path, report: Path) -
 
 def _summary(result) -> dict:
     """The headline numbers, the per-object table and the first query's concept accuracy."""
-    return {
-        **result.summary(),
-        "concept_accuracy": result.concept_accuracy(),
-        "per_object": result.per_object(),
-    }
+    out = {**result.summary(), "concept_accuracy": result.concept_accuracy(), "per_object": result.per_object()}
+    positions = result.position_rates()  # ordering: bottom / middle / top right, first pick right
+    if positions:
+        out["position_rates"] = positions
+    return out
 
 
 def format_table(summary: dict) -> str:

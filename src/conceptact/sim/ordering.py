@@ -146,10 +146,40 @@ def _overlaps(upper: ObjectState, lower: ObjectState, reach: float = 0.035) -> b
     return abs(upper.pos[0] - lower.pos[0]) < reach and abs(upper.pos[1] - lower.pos[1]) < reach
 
 
+POSITIONS = ("bottom", "middle", "top")
+
+
 class OrderingTask(Task):
     def object_type(self, config: Configuration) -> str:
         """The object set (its three rotations share it)."""
         return config.id.split("-")[0]
+
+    def outcome(self, config: Configuration, objects: list[ObjectState]) -> dict:
+        """Why an episode scored what it did. Per stack position, for the object that belongs there: was it
+        ``picked`` (ever grasped), is it ``in_area`` (resting there, released), and is it ``at_position``
+        (what the score counts). ``stack``: the zones of the objects forming the stack, bottom first;
+        ``first_pick``: the zone of the first object grasped (None: none), right when it is the bottom's.
+        """
+        area = self.layout.areas[0]
+        zone_of = [o["zone"] for o in config.objects]
+        levels = stack_levels(objects, area.contains)
+        positions = {}
+        for k, name in enumerate(POSITIONS):
+            i = zone_of.index(config.target[k])  # the object that belongs at position k
+            o = objects[i]
+            positions[name] = {
+                "zone": zone_of[i],
+                "picked": o.grasped,
+                "in_area": o.resting and not o.touching_gripper and area.contains(o.pos[0], o.pos[1]),
+                "at_position": k < len(levels) and levels[k] == i,
+            }
+        first = [i for i, o in enumerate(objects) if o.grasp_rank == 0]
+        return {
+            "positions": positions,
+            "stack": [zone_of[i] for i in levels],
+            "first_pick": zone_of[first[0]] if first else None,
+            "first_pick_correct": bool(first) and zone_of[first[0]] == config.target[0],
+        }
 
     def score(self, config: Configuration, objects: list[ObjectState]) -> int:
         """2 points per stack position holding the right object; ``objects`` follow ``config.objects``."""

@@ -62,6 +62,7 @@ class Scene:
         self.obj_vadr = {t: m.joint(object_body_name(*t)).dofadr[0] for t in OBJECT_TYPES}
         self.active: list[tuple[str, str]] = []
         self.grasped: list[bool] = []
+        self.grasp_order: list[int] = []  # active-object indices in the order they were first grasped
 
     # --- episode setup ------------------------------------------------------------------------------
     def reset(
@@ -81,6 +82,7 @@ class Scene:
         d.ctrl[:] = q
         self.active = [(o["shape"], o["color"]) for o in objects]
         self.grasped = [False] * len(objects)
+        self.grasp_order = []
         for i, t in enumerate(OBJECT_TYPES):  # park everything, spaced so parked objects never touch
             self._set_object(t, (-0.2 + 0.1 * i, 0.0, PARK_Z), 0.0)
             m.body_gravcomp[self.bodies[t]] = 1.0
@@ -127,6 +129,7 @@ class Scene:
             fingers = self._touching(pairs, self.geoms[t], self.finger_geoms)
             if len(fingers) == 2 and self._extent_z(t)[0] > LIFT_CLEARANCE:
                 self.grasped[i] = True
+                self.grasp_order.append(i)
 
     def _extent_z(self, t: tuple[str, str]) -> tuple[float, float]:
         """(bottom, top) height of an object's geom, exact for boxes and cylinders at any orientation."""
@@ -156,6 +159,7 @@ class Scene:
                     resting=bool(np.linalg.norm(v) < REST_SPEED),
                     touching_gripper=bool(self._touching(pairs, self.geoms[t], self.gripper_geoms)),
                     grasped=self.grasped[i],
+                    grasp_rank=self.grasp_order.index(i) if self.grasped[i] else None,
                 )
             )
         return states

@@ -56,6 +56,7 @@ class ObjectState:
     resting: bool  # slow enough to count as placed
     touching_gripper: bool
     grasped: bool  # has been lifted clear of the table while held by the fingers, at any time so far
+    grasp_rank: int | None = None  # 0 for the first object grasped in the episode, 1 the next…; None: never
 
 
 @dataclass(frozen=True)
