@@ -248,7 +248,10 @@ def test_a_conceptact_train_checkpoint_exports_to_lerobot_in_one_command(dataset
     policy.reset()
     ours.reset()
     action = post(policy.select_action(pre({"observation.state": state, **images})))
-    torch.testing.assert_close(action[0], ours.select_action({"observation.state": state, **images}))
+    # Two float32 implementations summing in different orders (a ResNet-18 for `act`): actions in degrees agree
+    # to ~1e-5 relative, more than assert_close's float32 default (1.3e-6) allows on every weight draw.
+    expected = ours.select_action({"observation.state": state, **images})
+    torch.testing.assert_close(action[0], expected, rtol=1e-4, atol=1e-4)
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert again.returncode != 0 and "not empty" in again.stderr  # never overwrites
 
