@@ -249,3 +249,73 @@ def test_cli_errors_name_the_results_file(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "results.parquet" in err and err.count("\n") == 1
+
+
+PAPER_METHODS = (
+    ("conceptact", "conceptact"),
+    ("conceptact-lam0.2", "conceptact"),
+    ("conceptact-heads", "conceptact-heads"),
+    ("lav-act-specific", "lav-act"),
+    ("lav-act-generic", "lav-act"),
+    ("act", "act"),
+)
+
+
+def test_the_paper_layout_five_methods_two_tasks(tmp_path):
+    """PoI of each ConceptACT-Transformer over every other method, and Heads over ACT, in Task 1 / Task 2 /
+    Both; the optimality gap of every method.
+    """
+    rank = {m: i for i, (m, _) in enumerate(PAPER_METHODS)}
+    make_sweep(
+        tmp_path,
+        lambda task, method, fraction, seed, step: 0.9 - 0.1 * rank[method] + 0.01 * seed,
+        methods=PAPER_METHODS,
+        seeds=(0, 1),
+    )
+    report = write_report(tmp_path, reps=100)
+    others = ["conceptact-heads", "lav-act-specific", "lav-act-generic", "act"]
+    expected = [f"{x} > {y}" for x in ("conceptact", "conceptact-lam0.2") for y in others] + ["conceptact-heads > act"]
+    assert report["poi_pairs"] == [p.split(" > ") for p in expected]
+    for key in ("sorting", "ordering", "both"):
+        assert list(report["probability_of_improvement"][key]) == expected
+        assert set(report["optimality_gap"][key]) == {m for m, _ in PAPER_METHODS}
+    assert report["probability_of_improvement"]["both"]["conceptact > act"]["point"] == 1.0
+    md = (tmp_path / "report" / "report.md").read_text()
+    poi = md.split("## Probability of improvement")[1].split("## Optimality gap")[0]
+    assert "| Method |  | Task 1 (sorting) | Task 2 (ordering) | Both |" in poi
+    assert "| conceptact | > conceptact-heads |" in poi and "|  | > lav-act-specific |" in poi
+    assert "| conceptact-heads | > act |" in poi and "> conceptact-lam0.2" not in poi
+    assert "OG Task 1 (sorting)" in md and "| lav-act-generic |" in md.split("## Optimality gap")[1]
+
+
+def test_per_object_results_pool_cells_and_skip_files_without_a_table(tmp_path):
+    root = make_sweep(tmp_path, lambda *a: 0.5, tasks=("sorting",), fractions=(1.0,), seeds=(0, 1))
+
+    def write(cell, per_object):
+        path = root / "runs" / cell / "eval.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"concept_accuracy_at": "first_query", "per_object": per_object, "episodes": []}))
+
+    cube = lambda n, grasp, right, areas: {  # noqa: E731
+        "held_out": True,
+        "episodes": n,
+        "grasp_rate": grasp,
+        "success_rate": right,
+        "mean_score": 0.0,
+        "areas": areas,
+    }
+    write(cell_id("sorting", "conceptact", 1.0, 0), {"red cube": cube(5, 1.0, 0.8, {"A": 4, "B": 1})})
+    write(cell_id("sorting", "conceptact", 1.0, 1), {"red cube": cube(5, 0.6, 0.2, {"A": 1, "B": 2, "None": 2})})
+    (root / "runs" / cell_id("sorting", "act", 1.0, 0)).mkdir(parents=True)
+    write(cell_id("sorting", "act", 1.0, 1), {})  # an eval.json from before per-object tables
+    report = write_report(root, reps=50)
+    row = report["per_object"]["sorting"]["conceptact"]["red cube"]
+    assert row["cells"] == 2 and row["episodes"] == 10
+    assert row["grasp_rate"] == pytest.approx(0.8) and row["success_rate"] == pytest.approx(0.5)
+    assert row["areas"] == {"A": 5, "B": 3, "None": 2}
+    assert "act" not in report["per_object"]["sorting"]
+    skipped = {e["cell"]: e["reason"] for e in report["excluded"] if e["view"] == "per_object"}
+    assert "no " in skipped[cell_id("sorting", "act", 1.0, 0)]
+    assert "no per-object table" in skipped[cell_id("sorting", "act", 1.0, 1)]
+    md = (root / "report" / "report.md").read_text()
+    assert "| sorting | conceptact | red cube | 10 | 80% | 50% | A: 5, B: 3, None: 2 |" in md

@@ -27,6 +27,7 @@ import numpy as np
 from conceptact import stats
 from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments import report_plots
+from conceptact.experiments.report_evals import concept_accuracy, per_object_results
 from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
 from conceptact.experiments.sweep_config import cell_id
 
@@ -62,14 +63,18 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
     sample = score_arrays(rows, tasks, methods)
     learning = score_arrays(rows, tasks, methods, learning_fraction)
     accuracy, missing_evals = concept_accuracy(sweep_dir, rows, tasks, methods)
+    objects, missing_objects = per_object_results(sweep_dir, rows, tasks, methods)
     failed = failed_cells(rows)
+    pairs = comparison_pairs(methods)
     report = {
         "tasks": tasks,
         "methods": [{"name": m, "policy": p} for m, p in methods.items()],
-        "probability_of_improvement": poi_estimates(sample, **settings),
+        "poi_pairs": [list(pair) for pair in pairs],
+        "probability_of_improvement": poi_estimates(sample, pairs, **settings),
         **metric_estimates(learning, **settings),
         "sample_efficiency": metric_estimates(sample, **settings),
         "concept_accuracy": accuracy,
+        "per_object": objects,
         "strata": {
             "definition": STRATUM_DEFINITION,
             "sample_efficiency": _strata_summary(sample),
@@ -78,7 +83,8 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         },
         "excluded": [{"view": "sample_efficiency", **e} for e in sample.excluded]
         + [{"view": "learning_efficiency", **e} for e in learning.excluded]
-        + missing_evals,
+        + missing_evals
+        + missing_objects,
         "failed_cells": failed,
         "cells": {
             "finished": len({r["cell"] for r in rows if r["status"] == OK}),
@@ -229,65 +235,26 @@ def metric_estimates(view: View, reps: int, confidence: float, seed: int) -> dic
     }
 
 
-def poi_estimates(view: View, reps: int, confidence: float, seed: int) -> dict:
-    """``{key: {"X > Y": estimate dict}}`` for every method X and every Y listed after it."""
+def comparison_pairs(methods: Mapping[str, str | None]) -> list[tuple[str, str]]:
+    """The pairs the paper's table reports: every ConceptACT-Transformer method (a policy of type
+    ``conceptact``, e.g. the preset's and the paper-λ variant) over each method of another type, and every
+    ConceptACT-Heads over each ACT. A sweep with neither: every method over each one listed after it.
+    """
+    pairs = [(x, y) for x, p in methods.items() if p == "conceptact" for y, q in methods.items() if q != "conceptact"]
+    pairs += [(x, y) for x, p in methods.items() if p == "conceptact-heads" for y, q in methods.items() if q == "act"]
+    if pairs:
+        return pairs
+    order = list(methods)
+    return [(x, y) for i, x in enumerate(order) for y in order[i + 1 :]]
+
+
+def poi_estimates(view: View, pairs: list[tuple[str, str]], reps: int, confidence: float, seed: int) -> dict:
+    """``{key: {"X > Y": estimate dict}}`` for each pair whose two methods have scores under ``key``."""
     out = {}
     for key, scores in view.scores.items():
-        order = list(scores)
-        pairs = {f"{x} > {y}": (scores[x], scores[y]) for i, x in enumerate(order) for y in order[i + 1 :]}
-        out[key] = _dicts(stats.interval_estimates(pairs, stats.probability_of_improvement, reps, confidence, seed))
+        arrays = {f"{x} > {y}": (scores[x], scores[y]) for x, y in pairs if x in scores and y in scores}
+        out[key] = _dicts(stats.interval_estimates(arrays, stats.probability_of_improvement, reps, confidence, seed))
     return out
-
-
-def first_query_accuracy(result: dict) -> dict[str, float] | None:
-    """An eval.json's concept accuracy at the episode's first query, or None when the file only has the last
-    query's (older files: read after the object left its location, so it says nothing about the concepts).
-    """
-    if result.get("concept_accuracy_at") != "first_query":
-        return None
-    return result.get("concept_accuracy") or {}
-
-
-def concept_accuracy(
-    sweep_dir: Path, rows: list[dict], tasks: list[str], methods: Mapping[str, object]
-) -> tuple[dict, list[dict]]:
-    """``{task: {method: {class: {mean, cells}}}}`` from each finished cell's final eval.json (held-out
-    configurations, at the episode's first query), averaged over seeds and fractions; and the cells skipped,
-    with why. Only cells of a
-    policy that predicts concepts are read: a plain-ACT cell has none to miss.
-    """
-    from conceptact.policies import CONCEPT_METHODS  # torch: only when a report is made
-
-    values: dict[tuple[str, str], dict[str, list[float]]] = {}
-    skipped = []
-    finished = {r["cell"]: (r["task"], r["method"]) for r in _ok(rows) if r["policy"] in CONCEPT_METHODS}
-    for cell, (task, method) in finished.items():
-        path = sweep_dir / "runs" / cell / "eval.json"
-        try:
-            accuracy = first_query_accuracy(json.loads(path.read_text()))
-        except FileNotFoundError:
-            skipped.append(
-                {"view": "concept_accuracy", "task": task, "method": method, "cell": cell, "reason": f"no {path}"}
-            )
-            continue
-        except (json.JSONDecodeError, UnicodeDecodeError, AttributeError) as err:
-            why = f"{path} unreadable ({err})"
-            skipped.append({"view": "concept_accuracy", "task": task, "method": method, "cell": cell, "reason": why})
-            continue
-        if accuracy is None:
-            why = f"{path} holds the last query's accuracy only (written before the first query was recorded)"
-            skipped.append({"view": "concept_accuracy", "task": task, "method": method, "cell": cell, "reason": why})
-            continue
-        for name, value in accuracy.items():
-            if value is not None:
-                values.setdefault((task, method), {}).setdefault(name, []).append(float(value))
-    out = {}
-    for task in tasks:
-        for method in methods:
-            for name, v in values.get((task, method), {}).items():
-                entry = {"mean": float(np.mean(v)), "cells": len(v)}
-                out.setdefault(task, {}).setdefault(method, {})[name] = entry
-    return out, skipped
 
 
 def failed_cells(rows: list[dict]) -> list[dict]:
@@ -380,6 +347,10 @@ def render_markdown(report: dict, sweep_dir: Path) -> str:
         "## Concept-prediction accuracy (held-out configurations, final evaluation, first query)",
         "",
         _concept_table(report),
+        "",
+        "## Held-out results per object type (final evaluation, pooled over seeds and fractions)",
+        "",
+        _object_table(report),
     ]
     if report["excluded"]:
         lines += ["", "## Excluded", ""] + _excluded_lines(report["excluded"])
@@ -390,18 +361,17 @@ def render_markdown(report: dict, sweep_dir: Path) -> str:
 
 
 def poi_markdown(report: dict) -> str:
-    """The paper's layout: per method X, rows "> Y" for each method Y after it; a column per task (and Both)."""
-    methods = [m["name"] for m in report["methods"]]
-    if len(methods) < 2:
+    """The paper's layout: per method X, rows "> Y" for each Y it is compared with; a column per task and Both."""
+    pairs = report.get("poi_pairs") or []
+    if not pairs:
         return "Only one method: no probability of improvement to report."
     keys = _keys(report)
     lines = _header(["Method", "", *(_label(k) for k in keys)])
-    for i, x in enumerate(methods):
-        for j, y in enumerate(methods[i + 1 :]):
-            cells = [
-                _estimate(report["probability_of_improvement"].get(k, {}).get(f"{x} > {y}"), poi=True) for k in keys
-            ]
-            lines.append(_row([x if j == 0 else "", f"> {y}", *cells]))
+    previous = None
+    for x, y in pairs:
+        cells = [_estimate(report["probability_of_improvement"].get(k, {}).get(f"{x} > {y}"), poi=True) for k in keys]
+        lines.append(_row([x if x != previous else "", f"> {y}", *cells]))
+        previous = x
     return "\n".join(lines + ["", "Bold: the interval excludes 0.5."])
 
 
@@ -438,12 +408,37 @@ def _concept_table(report: dict) -> str:
     return "\n".join(lines)
 
 
+def _object_table(report: dict) -> str:
+    """Per task, method and held-out object type: grasped, sorted right, and where it went (sorting: the area
+    it ended in; ordering: each stack position right, and the first pick).
+    """
+    objects = report.get("per_object") or {}
+    if not objects:
+        return "No cell's eval.json has a per-object table."
+    lines = _header(["Task", "Method", "Object", "Episodes", "Grasp", "Correct", "Where it went"])
+    for task, by_method in objects.items():
+        for method, rows in by_method.items():
+            for name, r in rows.items():
+                if not r["held_out"]:
+                    continue
+                where = ", ".join(f"{a}: {n}" for a, n in (r.get("areas") or {}).items())
+                where = where or ", ".join(f"{k} {v:.0%}" for k, v in (r.get("position_rates") or {}).items())
+                grasp, success = r.get("grasp_rate"), r.get("success_rate")
+                lines.append(
+                    _row([task, method, name, str(r["episodes"]), f"{grasp:.0%}", f"{success:.0%}", where or "-"])
+                )
+    return "\n".join(lines)
+
+
 def _keys(report: dict) -> list[str]:
     return report["tasks"] + ([BOTH] if len(report["tasks"]) > 1 else [])
 
 
+TASK_LABELS = {"sorting": "Task 1 (sorting)", "ordering": "Task 2 (ordering)", BOTH: "Both"}  # the paper's columns
+
+
 def _label(key: str) -> str:
-    return "Both" if key == BOTH else key
+    return TASK_LABELS.get(key, key)
 
 
 def _estimate(e: dict | None, poi: bool = False) -> str:
@@ -478,17 +473,18 @@ def _excluded_lines(excluded: list[dict]) -> list[str]:
     """One line per dropped seed, stratum or method; missing eval.json files counted per task and method."""
     lines, no_eval = [], {}
     for e in excluded:
-        if e["view"] == "concept_accuracy":
-            last_only = "last query" in e["reason"]
-            no_eval.setdefault((e["task"], e["method"], last_only), []).append(e["cell"])
+        if e["view"] in ("concept_accuracy", "per_object"):
+            stale = "last query" in e["reason"] or "per-object table" in e["reason"]
+            no_eval.setdefault((e["view"], e["task"], e["method"], stale), []).append(e["cell"])
             continue
         what = ", ".join(f"{k} {e[k]}" for k in ("task", "method", "seed", "stratum") if k in e)
         lines.append(f"- {e['view'].replace('_', ' ')}: {what}: {e['reason']}")
-    for (task, method, last_only), cells in no_eval.items():
-        why = (
-            "whose eval.json holds the last query's accuracy only (written before the first query was recorded)"
-            if last_only
-            else "without a readable eval.json"
-        )
-        lines.append(f"- concept accuracy: {task}, {method}: {len(cells)} cell(s) {why}")
+    stale_why = {
+        "concept_accuracy": "whose eval.json holds the last query's accuracy only (written before the first query "
+        "was recorded)",
+        "per_object": "whose eval.json has no per-object table (written before it existed)",
+    }
+    for (view, task, method, stale), cells in no_eval.items():
+        why = stale_why[view] if stale else "without a readable eval.json"
+        lines.append(f"- {view.replace('_', ' ')}: {task}, {method}: {len(cells)} cell(s) {why}")
     return lines

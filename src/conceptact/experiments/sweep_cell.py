@@ -87,7 +87,7 @@ def last_eval(run_dir: Path) -> Path | None:
 
 def read_rows(run_dir: Path, labels: dict[str, Any]) -> list[dict[str, Any]]:
     """One row per evaluation the run logged: its per-episode scores, and the hold-out loss at that step."""
-    from conceptact.experiments.report import first_query_accuracy
+    from conceptact.experiments.report_evals import first_query_accuracy
     from conceptact.training.logger import read_metrics
     from conceptact.training.trainer import EVALS_DIR
 
