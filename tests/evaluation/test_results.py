@@ -5,7 +5,7 @@ import torch
 
 from conceptact.concepts import ConceptClass, ConceptSchema
 from conceptact.evaluation import ConceptPrediction, EpisodeResult, EvalResult
-from conceptact.evaluation.rollout import ConceptTracker
+from conceptact.evaluation.episode import ConceptTracker
 
 
 def _episode(i, config_id, score, grasped, concepts=None, first=None, **extra):

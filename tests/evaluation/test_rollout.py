@@ -61,7 +61,7 @@ def test_ordering_with_heads_policy():
 def _closing_error(offset_deg: float):
     import numpy as np
 
-    from conceptact.evaluation.rollout import ClosingMonitor
+    from conceptact.evaluation.episode import ClosingMonitor
     from conceptact.sim import ScriptedDemonstrator, make_env
 
     env = make_env("sorting", cameras=(), terminate_on_success=False)
@@ -91,3 +91,63 @@ def test_episode_without_closing_has_no_closing_error():
     result = evaluate_policy(policy, EvalConfig(task="sorting", episodes=1, max_steps=2), progress=False)
     assert result.episodes[0].closing_error_mm is None and result.median_closing_error_mm is None
     assert result.summary()["median_closing_error_mm"] is None
+
+
+def test_lockstep_episodes_match_one_at_a_time_and_rows_follow_their_episode():
+    """Batched rollouts: same configurations, seeds and order as batch 1, the same first-query concepts (to
+    float32 rounding: the observations are the same, the batch only sums in another order), and videos or
+    not per episode as asked.
+    """
+    import torch
+
+    policy = tiny_policy("conceptact")
+    configs = ["cube-red-1", "rectangle-yellow-3", "cube-red-4"]
+    base = EvalConfig(task="sorting", episodes=5, seed=3, max_steps=4, configs=configs)
+    one = evaluate_policy(policy, base, progress=False)
+    three = evaluate_policy(policy, base.replace(batch=3), progress=False)
+    assert three.settings["batch"] == 3 and one.settings["batch"] == 1
+    for a, b in zip(one.episodes, three.episodes, strict=True):
+        assert (a.episode, a.config_id, a.seed, a.steps) == (b.episode, b.config_id, b.seed, b.steps)
+        for name, pred in a.first_concepts.items():
+            torch.testing.assert_close(torch.tensor(pred.probs), torch.tensor(b.first_concepts[name].probs))
+    # the first queries differ between configurations, so a row mixed up with another episode would show
+    assert one.episodes[0].first_concepts["location"].probs != one.episodes[1].first_concepts["location"].probs
+
+
+def test_a_lockstep_episode_that_ends_first_leaves_the_others_as_they_were():
+    """Episodes of 3 and 6 steps in one wave: the long one's last query equals its solo rollout's."""
+    import torch
+
+    from conceptact.evaluation.episode import EpisodeRun, run_lockstep
+    from conceptact.sim.env import make_env
+
+    policy = tiny_policy("conceptact", temporal_ensemble_coeff=0.01, n_action_steps=1)
+    task = get_task("sorting")
+    envs = [make_env(task, image_size=tuple(policy.config.image_size), max_episode_steps=s) for s in (3, 6)]
+    try:
+        config = task.configuration("cube-green-2")
+        runs = [EpisodeRun(policy, env, config, seed=5, episode=i) for i, env in enumerate(envs)]
+        short, long = run_lockstep(policy, runs)
+        assert (short.episode, short.steps, long.episode, long.steps) == (0, 3, 1, 6)
+        (solo,) = run_lockstep(policy, [EpisodeRun(policy, envs[1], config, seed=5, episode=1)])
+    finally:
+        for env in envs:
+            env.close()
+    assert solo.steps == 6
+    for name, pred in solo.concepts.items():
+        torch.testing.assert_close(torch.tensor(pred.probs), torch.tensor(long.concepts[name].probs))
+    assert long.closing_error_mm == solo.closing_error_mm
+
+
+def test_ensembler_rows_kept_go_on_as_if_alone():
+    import torch
+
+    from conceptact.policies.common.ensembler import TemporalEnsembler
+
+    chunks = torch.randn(5, 3, 4, 2)  # 5 steps of (B=3, T=4, A=2) chunks
+    both, alone = TemporalEnsembler(0.1, 4), TemporalEnsembler(0.1, 4)
+    for t in range(5):
+        if t == 2:
+            both.select_rows(torch.tensor([2]))
+        out = both.update(chunks[t] if t < 2 else chunks[t][[2]])
+        torch.testing.assert_close(out[-1], alone.update(chunks[t][[2]])[0])

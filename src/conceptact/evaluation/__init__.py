@@ -8,8 +8,9 @@ Usage::
 """
 
 from conceptact.evaluation.config import EvalConfig
+from conceptact.evaluation.episode import concept_predictions
 from conceptact.evaluation.results import ConceptPrediction, EpisodeResult, EvalResult
-from conceptact.evaluation.rollout import check_compatible, concept_predictions, evaluate_policy, run_episode
+from conceptact.evaluation.rollout import check_compatible, evaluate_policy, run_episode
 
 __all__ = [
     "ConceptPrediction",

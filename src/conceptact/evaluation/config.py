@@ -29,11 +29,16 @@ class EvalConfig:
     image_size: tuple[int, int] | None = None  # render size; None: the policy's, so nothing is resized
     video_dir: str | None = None  # one mp4 per episode here
     video_episodes: int | None = None  # only the first N episodes get a video
+    # Episodes stepped in lockstep, one batched policy call per control step (evaluation/episode.py). 1: one
+    # episode at a time, bit for bit as before; more agrees to float32 rounding, so in distribution only.
+    batch: int = 1
 
     def __post_init__(self) -> None:
         check_choice("EvalConfig.task", self.task, TaskName, optional=True)
         check_choice("EvalConfig.split", self.split, Split)
         check_choice("EvalConfig.rule", self.rule, Rule, optional=True)
+        if not isinstance(self.batch, int) or self.batch < 1:
+            raise ValueError(f"EvalConfig.batch={self.batch!r}: expected a whole number ≥ 1")
         for name in ("episodes", "max_steps", "n_action_steps"):
             value = getattr(self, name)
             if value is not None and (not isinstance(value, int) or value < 1):

@@ -110,6 +110,15 @@ class ACTPolicy(nn.Module):
             else None
         )
 
+    def select_rows(self, rows: list[int]) -> None:
+        """Keep only these rows of a batched rollout's history (the others' episodes ended): the queued
+        actions and the ensembler's chunks, so the remaining episodes go on exactly as they would have.
+        """
+        index = torch.as_tensor(rows, dtype=torch.long)
+        self._action_queue = deque(a[index.to(a.device)] for a in self._action_queue)  # each (B', A)
+        if self._ensembler is not None:
+            self._ensembler.select_rows(index)
+
     @torch.no_grad()
     def predict_chunk(self, observation: Mapping[str, object], steps: int | None = None) -> Tensor:
         """Observation → un-normalised action chunk (B, T, A).

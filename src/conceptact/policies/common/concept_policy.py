@@ -41,6 +41,11 @@ class ConceptPolicy(ACTPolicy):
         super().reset()
         self.last_concepts: dict[str, Tensor] | None = None
 
+    def select_rows(self, rows: list[int]) -> None:
+        super().select_rows(rows)
+        if self.last_concepts is not None:
+            self.last_concepts = {k: v[rows] for k, v in self.last_concepts.items()}  # each (B', C)
+
     @torch.no_grad()
     def predict_concepts(self, observation: Mapping[str, object]) -> dict[str, Tensor]:
         """What the policy believes about the episode: {class: (B, C) probabilities}."""

@@ -25,6 +25,10 @@ class TemporalEnsembler:
         self._chunks: list[Tensor] = []  # newest last; each (B, T, A), aligned so index 0 = its query step
         self._step = 0
 
+    def select_rows(self, index: Tensor) -> None:
+        """Keep only these batch rows of every stored chunk (their episodes go on; the others ended)."""
+        self._chunks = [c[index.to(c.device)] for c in self._chunks]  # each (B', T, A)
+
     def update(self, chunk: Tensor) -> Tensor:
         """Add the chunk predicted at the current step; return the ensembled action for this step, (B, A)."""
         if chunk.dim() != 3 or chunk.shape[1] != self.chunk_size:
