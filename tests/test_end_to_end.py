@@ -105,8 +105,9 @@ def test_collect_train_eval_cli(tmp_path, capsys):
     assert json.loads(captured.out)["rule"] == "formula"
 
 
-def test_demo_job_writes_its_report(tmp_path):
-    cfg = DemoConfig(
+def tiny_demo(tmp_path, **changes) -> DemoConfig:
+    """A demo of one or two configurations, two steps and a tiny model: minutes become seconds."""
+    values = dict(
         out=str(tmp_path / "demo"),
         configs=("cube-green-2",),
         episodes_per_config=1,
@@ -117,6 +118,11 @@ def test_demo_job_writes_its_report(tmp_path):
         progress=False,
         policy=dict(TINY_POLICY),
     )
+    return DemoConfig(**{**values, **changes})
+
+
+def test_demo_job_writes_its_report(tmp_path):
+    cfg = tiny_demo(tmp_path)
     summary = run_demo(cfg)
     saved = json.loads((tmp_path / "demo" / "report" / "summary.json").read_text())
     assert saved["methods"].keys() == {"act", "conceptact"}
@@ -153,17 +159,12 @@ def test_demo_job_writes_its_report(tmp_path):
 
 def test_ordering_demo_at_a_toy_size(tmp_path):
     """`conceptact demo --task ordering`: two training configurations, a few steps, the per-position report."""
-    cfg = DemoConfig(
-        out=str(tmp_path / "demo"),
+    cfg = tiny_demo(
+        tmp_path,
         task="ordering",
         configs=("s01-123", "s01-231"),
-        episodes_per_config=1,
-        steps=2,
-        batch_size=4,
         eval=EvalConfig(episodes=1, max_steps=10, video_episodes=0),
         train_eval_episodes=1,
-        progress=False,
-        policy=dict(TINY_POLICY),
     )
     summary = run_demo(cfg)
     assert summary["task"] == "ordering" and summary["rule"] == "default"
