@@ -58,7 +58,8 @@ def test_ordering_with_heads_policy():
     assert all(p.true is not None for p in episode.concepts.values())
 
 
-def _closing_error(offset_deg: float):
+def _closing(config: str = "cube-green-3", pan_deg: float = 0.0, roll_deg: float = 0.0):
+    """The scripted demonstration with its shoulder pan and wrist roll offset: the monitor at its first close."""
     import numpy as np
 
     from conceptact.evaluation.episode import ClosingMonitor
@@ -66,24 +67,33 @@ def _closing_error(offset_deg: float):
 
     env = make_env("sorting", cameras=(), terminate_on_success=False)
     try:
-        env.reset(seed=0, options={"config": "cube-green-3"})
+        env.reset(seed=0, options={"config": config})
         demo = ScriptedDemonstrator(env, rng=np.random.default_rng(0))
         demo.reset()
         monitor = ClosingMonitor(env)
         while not demo.done and monitor.error_mm is None:
-            action = demo.act() + np.array([offset_deg, 0, 0, 0, 0, 0], dtype=np.float32)
+            action = demo.act() + np.array([pan_deg, 0, 0, 0, roll_deg, 0], dtype=np.float32)
             monitor.update(action)
             env.step(action)
-        return monitor.error_mm, monitor.height_mm
+        return monitor
     finally:
         env.close()
 
 
 def test_closing_error_measures_where_the_hand_closes():
-    error, height = _closing_error(0.0)
-    assert error < 5.0 and abs(height) < 8.0  # the demonstrator closes on the cube's centre (±2 mm jitter)
-    error, _ = _closing_error(6.0)
-    assert error > 15.0  # 6° of shoulder pan at 20 cm reach: ≈ 2 cm off, a pushed cube
+    right = _closing()
+    assert right.error_mm < 5.0 and abs(right.height_mm) < 8.0  # on the cube's centre (±2 mm jitter)
+    assert _closing(pan_deg=6.0).error_mm > 15.0  # 6° of shoulder pan at 20 cm reach: ≈ 2 cm off, a pushed cube
+
+
+def test_closing_yaw_error_says_whether_the_fingers_meet_the_grip_axes():
+    """A rectangle is gripped across its short side only: rolled 90°, the fingers face its long side; a cube
+    rolled 90° offers its other face pair, as good as the first.
+    """
+    assert _closing("rectangle-blue-2").yaw_error_deg < 8.0
+    assert _closing("rectangle-blue-2", roll_deg=90.0).yaw_error_deg > 80.0
+    assert _closing("rectangle-blue-2", roll_deg=30.0).yaw_error_deg == pytest.approx(30.0, abs=8.0)
+    assert _closing("cube-green-3", roll_deg=90.0).yaw_error_deg < 8.0
 
 
 def test_episode_without_closing_has_no_closing_error():

@@ -10,6 +10,8 @@ in distribution, not bit for bit; that is why ``EvalConfig.batch`` defaults to 1
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from conceptact.constants import TASK
@@ -65,6 +67,7 @@ class EpisodeRun:
             video=video_path,
             closing_error_mm=self.closing.error_mm,
             closing_height_mm=self.closing.height_mm,
+            closing_yaw_error_deg=self.closing.yaw_error_deg,
             first_concepts=self.beliefs.first,
             concept_curve=self.beliefs.curve(),
             object_type=self.env.task.object_type(self.config),
@@ -145,6 +148,10 @@ class ClosingMonitor:
         self.threshold = 0.5 * OPEN  # half of the demonstrations' opening (the start pose is below it)
         self.error_mm: float | None = None
         self.height_mm: float | None = None  # grasp site above that object's centre
+        # Angle between the fingers' closing direction and the nearest way to grip that object (a cube
+        # across either face pair, a rectangle only across its short side, a cylinder any way): 90° is a
+        # rectangle taken by its long side, wider than the open gripper.
+        self.yaw_error_deg: float | None = None
         self._was_open = False
 
     def update(self, action: np.ndarray) -> None:
@@ -154,11 +161,20 @@ class ClosingMonitor:
         if gripper >= self.threshold:
             self._was_open = True
         elif self._was_open:
-            site = self.scene.data.site_xpos[self.scene.grasp_site]
-            centres = [self.scene.object_pose(i)[0] for i in range(len(self.scene.active))]
-            nearest = min(centres, key=lambda c: float(np.linalg.norm(site[:2] - c[:2])))
-            self.error_mm = 1000.0 * float(np.linalg.norm(site[:2] - nearest[:2]))
-            self.height_mm = 1000.0 * float(site[2] - nearest[2])
+            from conceptact.sim.layout import grasp_symmetry
+
+            scene = self.scene
+            site = scene.data.site_xpos[scene.grasp_site]
+            poses = [scene.object_pose(i) for i in range(len(scene.active))]
+            k = min(range(len(poses)), key=lambda i: float(np.linalg.norm(site[:2] - poses[i][0][:2])))
+            (centre, yaw), shape = poses[k], scene.active[k][0]
+            self.error_mm = 1000.0 * float(np.linalg.norm(site[:2] - centre[:2]))
+            self.height_mm = 1000.0 * float(site[2] - centre[2])
+            rot = scene.data.site_xmat[scene.grasp_site].reshape(3, 3)
+            closing = math.atan2(rot[1, 1], rot[0, 1])  # the site's y axis: the fingers' closing direction
+            period = grasp_symmetry(shape)
+            off = (closing - (yaw + math.pi / 2)) % period if period else 0.0  # the object grips along its y
+            self.yaw_error_deg = math.degrees(min(off, period - off)) if period else 0.0
 
 
 def concept_predictions(policy, truth: dict[str, str] | None = None, row: int = 0) -> dict[str, ConceptPrediction]:

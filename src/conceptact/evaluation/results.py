@@ -20,7 +20,9 @@ summary all read the same numbers. Definitions:
   ``None`` if it never closes. The scripted demonstrations close within a few mm; a policy that closes
   > 15 mm off pushes the 3 cm object aside (issue 8), so this says *why* an episode missed its grasp.
   ``closing_height_mm`` is the grasp site's height above that object's centre at the same step (closing
-  too early, still above the object, is the other way to miss).
+  too early, still above the object, is the other way to miss), ``closing_yaw_error_deg`` the angle of the
+  fingers' closing direction off the nearest grip the object allows (90°: a rectangle taken by its long
+  side, wider than the open gripper).
 """
 
 from __future__ import annotations
@@ -59,6 +61,7 @@ class EpisodeResult:
     video: str | None = None
     closing_error_mm: float | None = None
     closing_height_mm: float | None = None
+    closing_yaw_error_deg: float | None = None  # the fingers' angle off the object's grip axes at closing
     first_concepts: dict[str, ConceptPrediction] = field(default_factory=dict)  # at the first query
     concept_curve: dict[str, list[float | None]] = field(default_factory=dict)  # class → CURVE_BINS shares right
     object_type: str | None = None
@@ -172,6 +175,9 @@ class EvalResult:
                 "grasp_rate": _mean([float(e.grasped) for e in es]),
                 "success_rate": _mean([float(e.success) for e in es]),
                 "mean_score": _mean([e.score for e in es]),
+                "median_closing_yaw_error_deg": _median(
+                    [e.closing_yaw_error_deg for e in es if e.closing_yaw_error_deg is not None]
+                ),
             }
             areas = [e.outcome["area"] for e in es if "area" in e.outcome]
             if areas:
@@ -260,7 +266,7 @@ class EvalResult:
 def format_per_object(rows: dict[str, dict[str, Any]]) -> str:
     """The per-object table: outcome counts and the first query's reading of each concept class."""
     width = max([len("object"), *(len(n) + 2 for n in rows)])
-    lines = [f"{'object':<{width}}  eps  grasp  placed  correct  areas     first query (value: episodes)"]
+    lines = [f"{'object':<{width}}  eps  grasp  placed  correct  grip°  areas     first query (value: episodes)"]
     # sorting: areas = where the object ended (A:n, B:n, None:n); ordering: b/m/t = bottom/middle/top right,
     # f = first pick right
     for name, r in rows.items():
@@ -271,11 +277,13 @@ def format_per_object(rows: dict[str, dict[str, Any]]) -> str:
             f"{cls} " + " ".join(f"{v}:{n}" for v, n in sorted(counts.items(), key=lambda kv: -kv[1]))
             for cls, counts in r.get("first_query", {}).items()
         )
+        grip = r.get("median_closing_yaw_error_deg")
         lines.append(
             f"{name + (' *' if r['held_out'] else ''):<{width}}  {r['episodes']:>3}  {r['grasp_rate']:>5.0%}  "
-            f"{'-' if placed is None else f'{placed:.0%}':>6}  {r['success_rate']:>7.0%}  {areas:<8}  {first or '-'}"
+            f"{'-' if placed is None else f'{placed:.0%}':>6}  {r['success_rate']:>7.0%}  "
+            f"{'-' if grip is None else f'{grip:.0f}':>5}  {areas:<8}  {first or '-'}"
         )
-    lines.append("* held out")
+    lines.append("* held out; grip°: median angle of the fingers off the object's grip axes at closing")
     return "\n".join(lines)
 
 
