@@ -4,8 +4,9 @@
 the trainer's periodic evaluation (the in-memory policy being trained; its train/eval mode and execution
 settings are restored afterwards) and ``make demo``. Episodes cycle round-robin through the split's
 configurations and episode ``i`` resets the env with seed ``seed + i``, so two evaluations with the same
-arguments see identical initial states. The policy only ever receives observations: the configuration's
-concepts are read from the env's ``info`` afterwards, to score the policy's concept predictions.
+arguments see identical initial states; ``EvalConfig.batch`` of them run at a time in lockstep
+(``evaluation/episode.py``). The policy only ever receives observations: the configuration's concepts are
+read from the env's ``info`` afterwards, to score the policy's concept predictions.
 """
 
 from __future__ import annotations
@@ -37,7 +38,14 @@ def evaluate_policy(policy, config: EvalConfig, progress: bool = True) -> EvalRe
     n = len(chosen) if config.episodes is None else config.episodes
     seed = config.seed or 0
     image_size = tuple(config.image_size or policy.config.image_size)
-    envs = [_make_env(policy, task, image_size, config.max_steps) for _ in range(min(config.batch, n))]
+    envs = []
+    try:
+        for _ in range(min(config.batch, n)):
+            envs.append(_make_env(policy, task, image_size, config.max_steps))
+    except BaseException:
+        for env_ in envs:
+            env_.close()
+        raise
     env = envs[0]
     video_dir = config.video_dir
     settings = {
