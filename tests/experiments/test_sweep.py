@@ -254,3 +254,36 @@ def test_tiny_sweep_killed_and_rerun_then_reported(tmp_path):
     }
     for name in ("report.md", "score_vs_fraction_sorting.png", "learning_sorting.png", "interval_estimates.png"):
         assert (out / "report" / name).stat().st_size > 0
+
+
+def test_per_task_settings_reach_their_cells_and_a_task_added_later_brings_its_own(tmp_path, sorting_data):
+    sweep = micro(sorting_data, tasks=["sorting", "ordering"], per_task={"ordering": {"steps": 7, "eval_every": 7}})
+    jobs = {c.task: cell_job(sweep, c, sorting_data, tmp_path) for c in sweep.cells() if c.method.name == "act"}
+    assert (jobs["sorting"].train["steps"], jobs["sorting"].train["eval_every"]) == (2, 1)
+    assert (jobs["ordering"].train["steps"], jobs["ordering"].train["eval_every"]) == (7, 7)
+    assert jobs["ordering"].train["save_every"] == 7  # resumes from its own evaluations
+    out = tmp_path / "sweep"
+    run_sweep(micro(sorting_data, methods=["act"]), out, LocalExecutor(1), progress=False)
+    from conceptact.experiments.sweep import record_sweep
+
+    grown = micro(sorting_data, methods=["act"], tasks=["sorting", "ordering"], per_task={"ordering": {"steps": 7}})
+    record_sweep(grown, out)  # ordering is new: its entry is accepted with it
+    assert json.loads((out / "sweep.json").read_text())["per_task"] == {"ordering": {"steps": 7}}
+    changed = micro(sorting_data, methods=["act"], per_task={"sorting": {"steps": 3}})
+    with pytest.raises(ValueError, match=r"other settings \(per_task differ"):
+        record_sweep(changed, out)  # sorting has run with the sweep's own steps
+
+
+@pytest.mark.parametrize(
+    "per_task, message",
+    [
+        ({"sortng": {}}, r"\[per_task\] 'sortng'"),
+        ({"sorting": {"stepz": 3}}, r"unknown key\(s\) \['stepz'\]"),
+        ({"sorting": {"steps": 0}}, r"steps=0: expected a whole number ≥ 1"),
+        ({"sorting": {"train": {"seed": 1}}}, r"\[per_task.sorting.train\]: \['seed'\]"),
+        ({"sorting": 5}, "expected a table"),
+    ],
+)
+def test_per_task_errors_name_the_task_and_key(sorting_data, per_task, message):
+    with pytest.raises(ValueError, match=message):
+        micro(sorting_data, per_task=per_task)

@@ -101,7 +101,11 @@ def record_sweep(sweep: SweepConfig, out: Path) -> None:
                 f"set [eval] rule = {sorting_rule(saved)!r} to continue that study"
             )
         saved = {**saved, "eval": {**(saved.get("eval") or {}), "rule": sorting_rule(saved)}}  # legacy: explicit
-        now, before = protocol(current), protocol(saved)
+        # A task's [per_task] entry belongs to that task: compared only for the tasks the directory has run.
+        ran = set(saved.get("tasks", []))
+        now = {**protocol(current), "per_task": {t: v for t, v in current.get("per_task", {}).items() if t in ran}}
+        before = protocol(saved)
+        before["per_task"] = {t: v for t, v in (saved.get("per_task") or {}).items() if t in ran}
         differ = sorted(k for k in set(now) | set(before) if now.get(k) != before.get(k))
         if differ:
             raise ValueError(
@@ -114,6 +118,7 @@ def record_sweep(sweep: SweepConfig, out: Path) -> None:
 
 def _union_grid(saved: dict, current: dict) -> dict:
     merged = dict(current)
+    merged["per_task"] = {**(saved.get("per_task") or {}), **current.get("per_task", {})}
     for name in GRID_FIELDS:
         keep = list(saved.get(name, []))
         for item in current[name]:
@@ -131,25 +136,27 @@ def cell_job(sweep: SweepConfig, cell: Cell, dataset: Path, out: Path) -> CellJo
     """The cell's training config: the sweep's protocol, the cell's coordinates, the same train() as the CLI."""
     from conceptact.training import TrainConfig
 
+    own = sweep.task_settings(cell.task)  # the sweep's settings, with the task's [per_task] entry over them
+    train, every = own["train"], own["eval_every"]
     cfg = TrainConfig.from_dict(
         {
-            **sweep.train,
+            **train,
             "datasets": [str(dataset)],
             "method": cell.method.policy,
             "preset": sweep.preset,
-            "steps": sweep.steps,
+            "steps": own["steps"],
             "batch_size": sweep.batch_size,
             "seed": cell.seed,
             "data_fraction": cell.fraction,
             "holdout": sweep.holdout,
             "out": str(run_dir(out, cell)),
-            "policy": {**sweep.policy, **cell.method.overrides},
-            "eval_every": sweep.eval_every,
+            "policy": {**own["policy"], **cell.method.overrides},
+            "eval_every": every,
             "eval": sweep.eval.replace(task=cell.task),
-            "val_every": sweep.train.get("val_every", sweep.eval_every),  # a hold-out loss beside each evaluation
-            "save_every": sweep.train.get("save_every", sweep.eval_every),  # resume from the last evaluation
-            "keep_checkpoints": sweep.train.get("keep_checkpoints", 1),
-            "log_every": sweep.train.get("log_every", min(50, sweep.eval_every)),
+            "val_every": train.get("val_every", every),  # a hold-out loss beside each evaluation
+            "save_every": train.get("save_every", every),  # resume from the last evaluation
+            "keep_checkpoints": train.get("keep_checkpoints", 1),
+            "log_every": train.get("log_every", min(50, every)),
             "progress": False,
         },
         where=f"sweep cell {cell.id}",

@@ -25,6 +25,8 @@
 
     [policy]                                     # policy overrides for every method
     [train]                                      # other TrainConfig fields (lr_schedule, precision, device, …)
+    [per_task.ordering]                          # optional: steps, eval_every, policy, train for one task
+    steps = 12000
 
 Everything but the grid (tasks, methods, fractions, seeds) is the sweep's *protocol*: a sweep directory
 keeps the protocol it was started with (``sweep.json``), so cells trained under different settings never
@@ -51,6 +53,7 @@ else:  # pragma: no cover - Python 3.10
 PAPER_FRACTIONS = (0.33, 0.5, 0.66, 0.83, 1.0)
 PAPER_SEEDS = (42, 123, 456, 100, 101, 102, 103, 104, 105, 106)
 GRID_FIELDS = ("tasks", "methods", "fractions", "seeds")
+PER_TASK_KEYS = ("steps", "eval_every", "policy", "train")
 
 
 @dataclass(frozen=True)
@@ -95,6 +98,10 @@ class SweepConfig:
     data: DataSpec = field(default_factory=DataSpec)
     policy: dict[str, Any] = field(default_factory=dict)
     train: dict[str, Any] = field(default_factory=dict)
+    # {task: {steps, eval_every, policy, train}} over the values above, for a task whose demo learns with
+    # settings of its own (e.g. ordering's longer training). Each task's entry is part of that task's
+    # protocol: a task added to the grid later brings its entry, an entry of a task already run is kept.
+    per_task: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.tasks = tuple(self.tasks)
@@ -129,13 +136,28 @@ class SweepConfig:
             raise ValueError(f"sweep fractions: {list(self.fractions)} are not distinct to two decimals (cell ids)")
         if self.steps < 1 or self.eval_every < 1 or self.batch_size < 1:
             raise ValueError("sweep: steps, eval_every and batch_size must be ≥ 1")
+        _check_per_task(self.per_task)
         reserved = {"datasets", "method", "preset", "steps", "seed", "data_fraction", "out", "policy", "eval"}
-        clash = sorted(reserved & set(self.train))
-        if clash:
-            raise ValueError(f"sweep [train]: {clash} are set by the sweep itself (top-level keys or the grid)")
+        for where, train in (
+            ("[train]", self.train),
+            *((f"[per_task.{t}.train]", v.get("train", {})) for t, v in self.per_task.items()),
+        ):
+            clash = sorted(reserved & set(train))
+            if clash:
+                raise ValueError(f"sweep {where}: {clash} are set by the sweep itself (top-level keys or the grid)")
         missing = [t for t in self.data.paths if t not in self.tasks]
         if missing:
             raise ValueError(f"sweep [data.paths]: {missing} are not among the sweep's tasks {list(self.tasks)}")
+
+    def task_settings(self, task: str) -> dict[str, Any]:
+        """steps, eval_every, policy and train for ``task``'s cells: the sweep's, its [per_task] entry over them."""
+        own = self.per_task.get(task, {})
+        return {
+            "steps": own.get("steps", self.steps),
+            "eval_every": own.get("eval_every", self.eval_every),
+            "policy": {**self.policy, **own.get("policy", {})},
+            "train": {**self.train, **own.get("train", {})},
+        }
 
     # --- the grid --------------------------------------------------------------------------------------
     def cells(self) -> list[Cell]:
@@ -191,6 +213,19 @@ class Cell:
 def cell_id(task: str, method: str, fraction: float, seed: int) -> str:
     """A cell's name in results and its run directory under ``DIR/runs/``."""
     return f"{task}/{method}/f{fraction:.2f}/s{seed}"
+
+
+def _check_per_task(per_task: dict[str, Any]) -> None:
+    for task, settings in per_task.items():
+        check_choice(f"sweep [per_task] {task!r}", task, TaskName)
+        if not isinstance(settings, dict):
+            raise ValueError(f"sweep [per_task.{task}]: expected a table of {list(PER_TASK_KEYS)}")
+        unknown = sorted(set(settings) - set(PER_TASK_KEYS))
+        if unknown:
+            raise ValueError(f"sweep [per_task.{task}]: unknown key(s) {unknown}; allowed: {list(PER_TASK_KEYS)}")
+        for key in ("steps", "eval_every"):
+            if key in settings and (not isinstance(settings[key], int) or settings[key] < 1):
+                raise ValueError(f"sweep [per_task.{task}] {key}={settings[key]!r}: expected a whole number ≥ 1")
 
 
 def _data_spec(data: dict[str, Any]) -> DataSpec:
