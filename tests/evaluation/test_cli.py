@@ -131,3 +131,14 @@ def test_missing_and_corrupt_checkpoint(checkpoint, tmp_path, capsys):
     (broken / "model.safetensors").write_bytes((checkpoint / "model.safetensors").read_bytes()[:1000])
     rc = main(["eval", "--checkpoint", str(broken), "--task", "sorting"])
     assert rc == 2 and "model.safetensors: corrupt" in capsys.readouterr().err
+
+
+def test_batch_flag_steps_episodes_in_lockstep_and_rejects_zero(checkpoint, tmp_path, capsys):
+    out = tmp_path / "eval.json"
+    base = ["eval", "--checkpoint", str(checkpoint), "--task", "sorting", "--episodes", "3", "--max-steps", "3"]
+    assert main([*base, "--batch", "2", "--out", str(out), "--no-progress"]) == 0
+    report = json.loads(out.read_text())
+    assert report["settings"]["batch"] == 2 and [e["episode"] for e in report["episodes"]] == [0, 1, 2]
+    capsys.readouterr()
+    assert main([*base, "--batch", "0", "--no-progress"]) == 2
+    assert "EvalConfig.batch=0: expected a whole number ≥ 1" in capsys.readouterr().err

@@ -64,6 +64,13 @@ def register(subparsers) -> None:
         help="sorting rule variant: prose or formula (default: the rule the policy was trained under, else prose)",
     )
     p.add_argument("--configs", nargs="+", default=None, metavar="ID", help="only these configurations")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=1,
+        metavar="N",
+        help="step N episodes in lockstep, one batched policy call per step (faster; scores agree in distribution)",
+    )
     p.add_argument("--max-steps", type=int, default=None, metavar="T", help="override the task's episode length")
     p.add_argument(
         "--image-size",
@@ -91,6 +98,7 @@ def run(args) -> int:
         seed=args.seed,
         rule=_rule(args.checkpoint, args.task, args.rule),
         configs=args.configs,
+        batch=args.batch,
         n_action_steps=args.n_action_steps,
         temporal_ensemble=args.temporal_ensemble,
         max_steps=args.max_steps,
