@@ -313,3 +313,23 @@ def test_the_rule_comes_from_the_data_and_a_run_never_resumes_under_another(tmp_
     del data["source"]
     path.write_text(json.dumps(data))
     assert dataset_rule([LeRobotDataset(ds)], "sorting") == "formula"
+
+
+def test_concept_classes_supervise_a_subset_of_the_annotated_classes(dataset, tmp_path):
+    from conceptact.data.dataset import EpisodeFrameDataset
+    from conceptact.training.setup import select_classes
+
+    cfg = tiny_config(dataset, tmp_path / "run", steps=2, concept_classes=["color"])
+    train(cfg)
+    policy = load_policy(tmp_path / "run" / "checkpoints" / "0000002" / "pretrained_model")
+    assert policy.config.schema.names == ["color"]
+    logged = [r for r in read_metrics(tmp_path / "run") if r["split"] == "train"][-1]
+    assert "concept_acc/color" in logged and not any("shape" in k for k in logged)
+    with pytest.raises(ValueError, match=r"concept_classes \['colour'\] are not annotated in .*classes: \["):
+        train(tiny_config(dataset, tmp_path / "bad", steps=1, concept_classes=["colour"]))
+    with pytest.raises(ValueError, match="expected distinct class names"):
+        tiny_config(dataset, tmp_path / "bad", concept_classes=["color", "color"])
+    # without the choice, a class the schema lacks is still refused, never dropped silently
+    color_only = select_classes(LeRobotDataset(dataset).concepts.schema, ["color"], dataset)
+    with pytest.raises(ValueError, match=r"concept class\(es\) \['shape'\] are not in the given schema"):
+        EpisodeFrameDataset(LeRobotDataset(dataset), 4, concept_schema=color_only)

@@ -47,7 +47,11 @@ class EpisodeFrameDataset(Dataset):
         episodes: Sequence[Sequence[int] | None] | Sequence[int] | None = None,
         image_size: tuple[int, int] | None = None,
         concept_schema: ConceptSchema | None = None,
+        ignore_classes: Sequence[str] = (),
     ):
+        # ignore_classes: annotated classes left out of the concept targets on purpose (a run supervising a
+        # subset, TrainConfig.concept_classes); any other class the schema lacks is an error, not a silent drop.
+        self.ignore_classes = tuple(ignore_classes)
         self.datasets = [datasets] if isinstance(datasets, LeRobotDataset) else list(datasets)
         if not self.datasets:
             raise ValueError("EpisodeFrameDataset needs at least one dataset")
@@ -132,12 +136,13 @@ class EpisodeFrameDataset(Dataset):
         table = np.full((ds.num_episodes, len(schema)), UNKNOWN_CONCEPT, dtype=np.int64)
         if ds.concepts is None:
             return table
-        extra = [n for n in ds.concepts.schema.names if n not in schema.names]
+        extra = [n for n in ds.concepts.schema.names if n not in schema.names and n not in self.ignore_classes]
         if extra:
             raise ValueError(f"{ds.root}: concept class(es) {extra} are not in the given schema {schema.names}")
         for ep in ds.concepts.episodes:
             try:
-                table[ep] = schema.encode(ds.concepts.get(ep))
+                values = {k: v for k, v in ds.concepts.get(ep).items() if k not in self.ignore_classes}
+                table[ep] = schema.encode(values)
             except ValueError as err:
                 raise ValueError(f"{ds.root}: episode {ep}: {err}") from None
         return table

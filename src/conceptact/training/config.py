@@ -37,6 +37,9 @@ class TrainConfig:
     holdout: float = 0.2  # episodes held out for validation loss (paper's learning-efficiency figure)
     out: str = "runs/run"
     policy: dict[str, Any] = field(default_factory=dict)  # dotted overrides of the policy config
+    # Concept methods: supervise only these of the data's annotated classes (None: all of them), e.g. to
+    # leave out a class the data correlates with another (docs/learning.md: shape read through colour).
+    concept_classes: list[str] | None = None
 
     grad_clip_norm: float = 10.0
     # None takes the preset's value (TRAIN_PRESETS); the saved config records the resolved one.
@@ -66,6 +69,11 @@ class TrainConfig:
         for name, value in TRAIN_PRESETS[self.preset].items():
             if getattr(self, name) is None:
                 setattr(self, name, value)
+        if self.concept_classes is not None:
+            names = self.concept_classes
+            if not names or not all(isinstance(n, str) for n in names) or len(set(names)) != len(names):
+                raise ValueError(f"TrainConfig.concept_classes={names!r}: expected distinct class names, or None")
+            self.concept_classes = list(names)
         if self.steps < 1:
             raise ValueError(f"TrainConfig.steps={self.steps}: must be ≥ 1")
         if self.batch_size < 1:

@@ -46,11 +46,17 @@ def dataset_schema(datasets: list[LeRobotDataset]) -> ConceptSchema | None:
 
 
 def resolve_policy_config(
-    method: str, preset: str, datasets: list[LeRobotDataset], overrides: dict[str, Any]
+    method: str,
+    preset: str,
+    datasets: list[LeRobotDataset],
+    overrides: dict[str, Any],
+    concept_classes: list[str] | None = None,
 ) -> ACTConfig:
-    """Policy config whose features match the datasets (state/action size, cameras, image size)."""
+    """Policy config whose features match the datasets (state/action size, cameras, image size); a concept
+    method's schema is the data's, or the ``concept_classes`` of it.
+    """
     ds = datasets[0]
-    schema = dataset_schema(datasets)
+    schema = select_classes(dataset_schema(datasets), concept_classes, ds.root)
     if method in CONCEPT_METHODS and schema is None:
         raise ValueError(
             f"method {method!r} trains on concept annotations, but {ds.root} has no "
@@ -74,6 +80,16 @@ def resolve_policy_config(
 
             derived["generic_description"] = get_task(task).generic_description
     return make_config(method, preset, **{**derived, **overrides})
+
+
+def select_classes(schema: ConceptSchema | None, names: list[str] | None, where) -> ConceptSchema | None:
+    """``schema`` restricted to ``names`` (in the schema's order); unknown names are an error naming both."""
+    if names is None or schema is None:
+        return schema
+    unknown = [n for n in names if n not in schema.names]
+    if unknown:
+        raise ValueError(f"concept_classes {unknown} are not annotated in {where}; its classes: {schema.names}")
+    return ConceptSchema(tuple(c for c in schema.classes if c.name in names))
 
 
 def simulated_task(schema: ConceptSchema | None) -> str | None:
@@ -168,8 +184,16 @@ def check_compatible(config: ACTConfig, datasets: list[LeRobotDataset], where: s
 
 
 def build_run_data(
-    datasets: list[LeRobotDataset], config: ACTConfig, fraction: float, holdout: float, seed: int
+    datasets: list[LeRobotDataset],
+    config: ACTConfig,
+    fraction: float,
+    holdout: float,
+    seed: int,
+    concept_classes: list[str] | None = None,
 ) -> RunData:
+    """Episode splits and frame datasets. A concept policy's targets are its schema's classes; annotated
+    classes outside it are an error unless the run chose a subset (``concept_classes``).
+    """
     train_eps, val_eps = [], []
     for ds in datasets:
         train, val = split_episodes(ds.num_episodes, fraction=fraction, holdout=holdout, seed=seed)
@@ -182,14 +206,14 @@ def build_run_data(
         val_eps.append(list(val))
     schema = getattr(config, "concept_schema", None)
     size = tuple(config.image_size)
-    train_ds = EpisodeFrameDataset(
-        datasets, config.chunk_size, episodes=train_eps, image_size=size, concept_schema=schema
-    )
+    annotated = dataset_schema(datasets)
+    chosen = concept_classes is not None and schema is not None and annotated is not None
+    left_out = [n for n in annotated.names if n not in schema.names] if chosen else []
+    frames = dict(image_size=size, concept_schema=schema, ignore_classes=left_out)
+    train_ds = EpisodeFrameDataset(datasets, config.chunk_size, episodes=train_eps, **frames)
     val_ds = None
     if any(val_eps):
-        val_ds = EpisodeFrameDataset(
-            datasets, config.chunk_size, episodes=val_eps, image_size=size, concept_schema=schema
-        )
+        val_ds = EpisodeFrameDataset(datasets, config.chunk_size, episodes=val_eps, **frames)
     return RunData(
         datasets,
         train_ds,

@@ -83,8 +83,8 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
         policy_config = POLICIES[cfg.method][0].from_dict(policy_config_dict)
         check_compatible(policy_config, datasets, f"policy config of {run_dir}")
     else:
-        policy_config = resolve_policy_config(cfg.method, cfg.preset, datasets, cfg.policy)
-    data = build_run_data(datasets, policy_config, cfg.data_fraction, cfg.holdout, cfg.seed)
+        policy_config = resolve_policy_config(cfg.method, cfg.preset, datasets, cfg.policy, cfg.concept_classes)
+    data = build_run_data(datasets, policy_config, cfg.data_fraction, cfg.holdout, cfg.seed, cfg.concept_classes)
     policy = make_policy(policy_config, data.stats).to(device)
     optimizer = make_optimizer(policy, device)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, partial(lr_factor, cfg=cfg))
