@@ -27,7 +27,7 @@ import numpy as np
 from conceptact import stats
 from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments import report_plots
-from conceptact.experiments.report_evals import concept_accuracy, per_object_results
+from conceptact.experiments.report_evals import concept_accuracy, final_evals, per_object_results
 from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
 from conceptact.experiments.sweep_config import cell_id
 
@@ -62,8 +62,9 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
     learning_fraction = learning_fractions(rows, tasks)
     sample = score_arrays(rows, tasks, methods)
     learning = score_arrays(rows, tasks, methods, learning_fraction)
-    accuracy, missing_evals = concept_accuracy(sweep_dir, rows, tasks, methods)
-    objects, missing_objects = per_object_results(sweep_dir, rows, tasks, methods)
+    evals = final_evals(sweep_dir, rows)  # each finished cell's eval.json, read once
+    accuracy, missing_evals = concept_accuracy(evals, tasks, methods)
+    objects, missing_objects = per_object_results(evals, tasks, methods)
     failed = failed_cells(rows)
     pairs = comparison_pairs(methods)
     report = {

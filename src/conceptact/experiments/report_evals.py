@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,34 +25,50 @@ def first_query_accuracy(result: dict) -> dict[str, float] | None:
     return result.get("concept_accuracy") or {}
 
 
-def final_evals(sweep_dir: Path, rows: list[dict], view: str, policies=None):
-    """(cell, task, method, eval.json dict) for each finished cell (of ``policies`` only, when given), and the
-    cells whose file is missing or unreadable, as ``excluded`` entries of ``view``.
-    """
-    finished = {r["cell"]: (r["task"], r["method"]) for r in rows if r["status"] == OK}
-    found, skipped = [], []
-    for cell, (task, method) in finished.items():
-        if policies is not None and next(r["policy"] for r in rows if r["cell"] == cell) not in policies:
-            continue
+@dataclass(frozen=True)
+class CellEval:
+    """One finished cell's final eval.json: its parsed contents, or why there are none."""
+
+    cell: str
+    task: str
+    method: str
+    policy: str | None
+    path: Path
+    result: dict | None  # None: missing or unreadable (``reason`` says which)
+    reason: str = ""
+
+    def skipped(self, view: str, reason: str | None = None) -> dict:
+        """The cell as an ``excluded`` entry of ``view``."""
+        return {
+            "view": view,
+            "task": self.task,
+            "method": self.method,
+            "cell": self.cell,
+            "reason": reason or self.reason,
+        }
+
+
+def final_evals(sweep_dir: Path, rows: list[dict]) -> list[CellEval]:
+    """Every finished cell's final eval.json, each file read once for every view that uses it."""
+    finished = {r["cell"]: (r["task"], r["method"], r["policy"]) for r in rows if r["status"] == OK}
+    out = []
+    for cell, (task, method, policy) in finished.items():
         path = sweep_dir / "runs" / cell / "eval.json"
         try:
             result = json.loads(path.read_text())
             if not isinstance(result, dict):
                 raise ValueError("not a JSON object")
         except FileNotFoundError:
-            skipped.append({"view": view, "task": task, "method": method, "cell": cell, "reason": f"no {path}"})
+            out.append(CellEval(cell, task, method, policy, path, None, f"no {path}"))
             continue
         except (json.JSONDecodeError, UnicodeDecodeError, ValueError) as err:
-            why = f"{path} unreadable ({err})"
-            skipped.append({"view": view, "task": task, "method": method, "cell": cell, "reason": why})
+            out.append(CellEval(cell, task, method, policy, path, None, f"{path} unreadable ({err})"))
             continue
-        found.append((cell, task, method, result))
-    return found, skipped
+        out.append(CellEval(cell, task, method, policy, path, result))
+    return out
 
 
-def concept_accuracy(
-    sweep_dir: Path, rows: list[dict], tasks: list[str], methods: Mapping[str, object]
-) -> tuple[dict, list[dict]]:
+def concept_accuracy(evals: list[CellEval], tasks: list[str], methods: Mapping[str, object]) -> tuple[dict, list[dict]]:
     """``{task: {method: {class: {mean, cells}}}}`` from each finished cell's final eval.json (held-out
     configurations, at the episode's first query), averaged over seeds and fractions; and the cells skipped,
     with why. Only cells of a policy that predicts concepts are read: a plain-ACT cell has none to miss.
@@ -59,17 +76,21 @@ def concept_accuracy(
     from conceptact.policies import CONCEPT_METHODS  # torch: only when a report is made
 
     values: dict[tuple[str, str], dict[str, list[float]]] = {}
-    found, skipped = final_evals(sweep_dir, rows, "concept_accuracy", CONCEPT_METHODS)
-    for cell, task, method, result in found:
-        accuracy = first_query_accuracy(result)
+    skipped = []
+    for e in evals:
+        if e.policy not in CONCEPT_METHODS:
+            continue
+        if e.result is None:
+            skipped.append(e.skipped("concept_accuracy"))
+            continue
+        accuracy = first_query_accuracy(e.result)
         if accuracy is None:
-            path = sweep_dir / "runs" / cell / "eval.json"
-            why = f"{path} holds the last query's accuracy only (written before the first query was recorded)"
-            skipped.append({"view": "concept_accuracy", "task": task, "method": method, "cell": cell, "reason": why})
+            why = f"{e.path} holds the last query's accuracy only (written before the first query was recorded)"
+            skipped.append(e.skipped("concept_accuracy", why))
             continue
         for name, value in accuracy.items():
             if value is not None:
-                values.setdefault((task, method), {}).setdefault(name, []).append(float(value))
+                values.setdefault((e.task, e.method), {}).setdefault(name, []).append(float(value))
     out = {}
     for task in tasks:
         for method in methods:
@@ -80,49 +101,53 @@ def concept_accuracy(
 
 
 def per_object_results(
-    sweep_dir: Path, rows: list[dict], tasks: list[str], methods: Mapping[str, object]
+    evals: list[CellEval], tasks: list[str], methods: Mapping[str, object]
 ) -> tuple[dict, list[dict]]:
     """``{task: {method: {object type: row}}}``: each finished cell's final held-out ``per_object`` table,
     pooled over seeds and fractions (rates weighted by episodes; sorting's ``areas`` and ordering's
     ``position_rates`` pooled the same way; ``cells`` counts the cells). Cells whose eval.json has no
     per-object table (written before it existed) are listed as skipped.
     """
-    pooled: dict[tuple[str, str, str], dict] = {}
-    found, skipped = final_evals(sweep_dir, rows, "per_object")
-    for cell, task, method, result in found:
-        table = result.get("per_object")
+    pooled: dict[tuple[str, str], dict[str, dict]] = {}  # (task, method) -> object type -> sums
+    skipped = []
+    for e in evals:
+        table = e.result.get("per_object") if e.result is not None else None
         if not table:
-            why = f"{sweep_dir / 'runs' / cell / 'eval.json'} has no per-object table (written before it existed)"
-            skipped.append({"view": "per_object", "task": task, "method": method, "cell": cell, "reason": why})
+            why = None if e.result is None else f"{e.path} has no per-object table (written before it existed)"
+            skipped.append(e.skipped("per_object", why))
             continue
         for name, r in table.items():
             n = int(r["episodes"])
-            acc = pooled.setdefault((task, method, name), {"held_out": r.get("held_out", False), "cells": 0, "n": 0})
+            acc = pooled.setdefault((e.task, e.method), {}).setdefault(
+                name,
+                {
+                    "held_out": r.get("held_out", False),
+                    "cells": 0,
+                    "episodes": 0,
+                    "sums": {},
+                    "areas": {},
+                    "positions": {},
+                },
+            )
             acc["cells"] += 1
-            acc["n"] += n
+            acc["episodes"] += n
             for key in ("grasp_rate", "success_rate", "mean_score", "placed_rate"):
                 if r.get(key) is not None:
-                    acc[key] = acc.get(key, 0.0) + n * float(r[key])
+                    acc["sums"][key] = acc["sums"].get(key, 0.0) + n * float(r[key])
             for area, count in (r.get("areas") or {}).items():
-                acc.setdefault("areas", {})[area] = acc.get("areas", {}).get(area, 0) + int(count)
+                acc["areas"][area] = acc["areas"].get(area, 0) + int(count)
             for position, rate in (r.get("position_rates") or {}).items():
-                acc.setdefault("position_rates", {})[position] = (
-                    acc.get("position_rates", {}).get(position, 0.0) + n * rate
-                )
+                acc["positions"][position] = acc["positions"].get(position, 0.0) + n * rate
     out: dict = {}
     for task in tasks:
         for method in methods:
-            for (t, m, name), acc in pooled.items():
-                if (t, m) != (task, method):
-                    continue
-                n = acc.pop("n")
-                row = {"held_out": acc.pop("held_out"), "cells": acc.pop("cells"), "episodes": n}
-                for key, value in acc.items():
-                    if key == "areas":
-                        row[key] = value
-                    elif key == "position_rates":
-                        row[key] = {k: v / n for k, v in value.items()}
-                    else:
-                        row[key] = value / n
+            for name, acc in pooled.get((task, method), {}).items():
+                n = acc["episodes"]
+                row = {"held_out": acc["held_out"], "cells": acc["cells"], "episodes": n}
+                row.update({key: total / n for key, total in acc["sums"].items()})
+                if acc["areas"]:
+                    row["areas"] = acc["areas"]
+                if acc["positions"]:
+                    row["position_rates"] = {k: v / n for k, v in acc["positions"].items()}
                 out.setdefault(task, {}).setdefault(method, {})[name] = row
     return out, skipped
