@@ -28,7 +28,7 @@ summary all read the same numbers. Definitions:
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 CURVE_BINS = 10  # tenths of an episode for concept_curve
 
@@ -138,7 +138,7 @@ class EvalResult:
             for cid, es in groups.items()
         }
 
-    def concept_accuracy(self, at: str = "first") -> dict[str, float]:
+    def concept_accuracy(self, at: Literal["first", "last"] = "first") -> dict[str, float]:
         """Per class: fraction of episodes whose argmax at the ``first`` (or ``last``) query matched the
         configuration (classes the task defines only).
         """
