@@ -65,7 +65,7 @@ PLUGIN_STAMP := $(PLUGIN_VENV)/.plugin-installed
 
 $(PLUGIN_STAMP): pyproject.toml plugins/lerobot_policy_conceptact/pyproject.toml
 	test -x $(PLUGIN_VENV)/bin/python || $(LEROBOT_PYTHON) -m venv $(PLUGIN_VENV)
-	$(PLUGIN_VENV)/bin/python -m pip install --quiet 'lerobot[dataset,training]==$(PLUGIN_LEROBOT)' 'pytest>=8,<10' \
+	$(PLUGIN_VENV)/bin/python -m pip install --quiet 'lerobot[dataset,training]==$(PLUGIN_LEROBOT)' 'pytest>=8,<10' 'pytest-timeout>=2.3,<3' 'pytest-rerunfailures>=15,<17' \
 		'playwright>=1.45,<2' -e '.[language]' -e plugins/lerobot_policy_conceptact
 	touch $@
 

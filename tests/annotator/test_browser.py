@@ -6,36 +6,30 @@ says so.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from conceptact.annotator.store import AnnotationStore
 from conceptact.data.annotate import parse_schema
 from conceptact.data.concepts_io import ConceptAnnotations
 from conceptact.data.format import CONCEPTS_PATH
-from tests.annotator.browser import launch, needs_chromium, open_page, saved, wait_playing
+from tests.annotator.browser import BrowserHung, browser_test, chromium, open_page, saved, wait_playing
 from tests.annotator.conftest import running_server
 from tests.data.conftest import make_dataset
 
 playwright = pytest.importorskip(
     "playwright.sync_api", reason="playwright is a dev dependency: pip install -e '.[dev]'"
 )
-pytestmark = needs_chromium
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with playwright.sync_playwright() as p:
-        b = launch(p)
-        yield b
-        b.close()
+pytestmark = browser_test
 
 
 @pytest.fixture
-def page(browser):
+def page():
+    """A page in a browser of its own (started per test, ≈ 1 s), which dies with the test."""
     errors: list[str] = []
-    page = open_page(browser, errors)
-    yield page
-    page.close()
+    with chromium() as browser:
+        yield open_page(browser, errors)
     assert not errors, f"uncaught errors in the page: {errors}"
 
 
@@ -184,3 +178,26 @@ def test_a_v21_dataset_plays_one_file_per_episode(tmp_path, page):
         saved(page)
         assert ConceptAnnotations.load(root).get(0) == {"color": "green"}
         assert ConceptAnnotations.load(root).get(1) == {"color": "red"}
+
+
+def test_a_browser_that_stops_answering_is_killed_not_waited_for():
+    """The watchdog: a page stuck in a loop costs its timeout and leaves no Chromium behind."""
+    with pytest.raises(BrowserHung, match="still busy after 3 s"):
+        with chromium(timeout_s=3) as browser:
+            page = open_page(browser, [])
+            group = browser.process_group
+            page.evaluate("() => { while (true) {} }")  # Playwright has no timeout for this
+    assert _alive_in_group(group) == []
+
+
+def _alive_in_group(group: int) -> list[int]:
+    """Processes of a process group that still run (zombies wait for init to reap them: dead already)."""
+    alive = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()  # after "pid (name)": state ppid pgrp ...
+        except OSError:
+            continue
+        if int(fields[2]) == group and fields[0] != "Z":
+            alive.append(int(stat.parent.name))
+    return alive

@@ -156,7 +156,7 @@ def test_the_annotation_page_plays_and_annotates_a_dataset_lerobot_wrote(recorde
     from conceptact.data.annotate import assignments_from_template
     from conceptact.data.concepts_io import ConceptAnnotations, schema_from_values
     from conceptact.data.video import probe_video
-    from tests.annotator.browser import CHROMIUM, NO_CHROMIUM, launch, open_page, saved, wait_playing
+    from tests.annotator.browser import CHROMIUM, NO_CHROMIUM, chromium, open_page, saved, wait_playing
     from tests.annotator.conftest import running_server
 
     root = tmp_path / "recorded"
@@ -179,11 +179,8 @@ def test_the_annotation_page_plays_and_annotates_a_dataset_lerobot_wrote(recorde
 
     if CHROMIUM is None:
         pytest.skip(NO_CHROMIUM)
-    from playwright.sync_api import sync_playwright
-
     errors: list[str] = []
-    with running_server(store) as url, sync_playwright() as p:
-        browser = launch(p)
+    with running_server(store) as url, chromium() as browser:
         page = open_page(browser, errors)
         page.goto(url)
         page.wait_for_selector("#episode-index:has-text('0')")
@@ -198,7 +195,6 @@ def test_the_annotation_page_plays_and_annotates_a_dataset_lerobot_wrote(recorde
         wait_playing(page, second["start"], second["end"])
         page.keyboard.press("2")  # color: the second value, whatever the suggestion says
         saved(page)
-        browser.close()
     assert not errors
     on_disk = ConceptAnnotations.load(root)
     assert on_disk.get(0) == found[0]
