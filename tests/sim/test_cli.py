@@ -73,3 +73,39 @@ def test_render(tmp_path, suffix):
         from PIL import Image
 
         assert Image.open(out).size == (128, 96 + 48)  # front view above scene | wrist
+
+
+def test_two_collection_workers_write_the_dataset_one_process_writes(tmp_path, capsys):
+    """Workers run the demonstrator, the parent writes in order: same frames, tasks and concepts, any split."""
+    from conceptact.data import LeRobotDataset
+
+    base = ["collect", "--task", "sorting", "--split", "eval", "--configs", "cube-red-2", "rectangle-yellow-5"]
+    base += ["--episodes-per-config", "2", "--image-size", "48", "64", "--video-codec", "h264", "--no-progress"]
+    for workers in (1, 2):
+        assert main([*base, "--out", str(tmp_path / f"w{workers}"), "--workers", str(workers)]) == 0
+    one, two = LeRobotDataset(tmp_path / "w1"), LeRobotDataset(tmp_path / "w2")
+    assert one.num_episodes == two.num_episodes == 4
+    assert one.episode_tasks == two.episode_tasks
+    assert [one.concepts.get(e) for e in range(4)] == [two.concepts.get(e) for e in range(4)]
+    for e in range(4):
+        a, b = one.episode(e), two.episode(e)
+        np.testing.assert_array_equal(a[ACTION], b[ACTION])
+        np.testing.assert_array_equal(a[OBS_STATE], b[OBS_STATE])
+        np.testing.assert_array_equal(
+            one.frames(e, "observation.images.scene"), two.frames(e, "observation.images.scene")
+        )
+    # the two demonstrations of one configuration are different draws
+    assert not np.array_equal(one.episode(0)[ACTION][:50], one.episode(1)[ACTION][:50])
+    capsys.readouterr()
+    assert main([*base, "--out", str(tmp_path / "w0"), "--workers", "0"]) == 2
+    assert "workers=0" in capsys.readouterr().err
+
+
+def test_every_attempt_of_every_job_draws_its_own_streams():
+    from conceptact.sim.collect import MAX_ATTEMPTS, attempt_seeds
+
+    jobs = 7
+    seen = [attempt_seeds(3, j, jobs, a) for j in range(jobs) for a in range(MAX_ATTEMPTS)]
+    assert len({tuple(rng) for rng, _ in seen}) == len({reset for _, reset in seen}) == jobs * MAX_ATTEMPTS
+    # a job's first attempt does not depend on how many jobs there are (datasets extend, they do not reshuffle)
+    assert attempt_seeds(3, 2, 5, 0) == attempt_seeds(3, 2, 50, 0) == ([3, 2], 3 * 1_000_003 + 2)

@@ -24,6 +24,13 @@ def register(subparsers) -> None:
     p.add_argument("--image-size", type=int, nargs=2, default=(96, 128), metavar=("H", "W"))
     p.add_argument("--video-codec", choices=("av1", "h264"), default="av1")
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset at --out")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="processes running the demonstrator (default: one per core from 8 episodes on); same dataset",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -45,6 +52,7 @@ def run(args) -> int:
             video_codec=args.video_codec,
             overwrite=args.overwrite,
             progress=not args.no_progress,
+            workers=args.workers,
         )
     except DemonstratorFailed as err:
         raise CLIError(str(err)) from None

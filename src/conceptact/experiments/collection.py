@@ -14,6 +14,7 @@ def ensure_demonstrations(
     seed: int = 0,
     progress: bool = True,
     rule: str | None = None,
+    workers: int | None = None,
 ) -> Path:
     """A LeRobot dataset of ``task``'s training configurations at ``path``: reused when it already holds the
     expected number of episodes under the same rule (collection is deterministic in ``seed``), else collected
@@ -46,6 +47,7 @@ def ensure_demonstrations(
             rule=resolved.rule,
             overwrite=True,
             progress=progress,
+            workers=workers,
         ),
         flush=True,
     )

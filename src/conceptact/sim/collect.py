@@ -66,19 +66,64 @@ def select_configurations(task, split: str | None, configs: Sequence[str] | None
     return chosen
 
 
-def record_episode(env, demo, writer, config, seed: int) -> tuple[bool, int]:
-    """Run one demonstration into ``writer``'s buffer; save it if it reached full score, else drop it."""
+def attempt_seeds(seed: int, job: int, jobs: int, attempt: int) -> tuple[list[int], int]:
+    """(demonstrator rng seed, env reset seed) of ``attempt`` (0: the first) at job ``job`` of ``jobs``.
+
+    A job's first attempt is stream ``job``; its retries take streams past every first attempt. The streams
+    depend only on the job, never on which worker ran it or on other jobs' retries, so a dataset is the same
+    collected by one process or several.
+    """
+    stream = job if attempt == 0 else jobs + job * MAX_ATTEMPTS + attempt
+    return [seed, stream], seed * 1_000_003 + stream
+
+
+def record_job(env, demo, config, seed: int, job: int, jobs: int) -> tuple[dict[str, np.ndarray], int]:
+    """One successful demonstration of ``config`` (retrying up to ``MAX_ATTEMPTS``): its frames as arrays
+    stacked per feature (the observation with the action taken in it) and the number of failed attempts.
+    """
     from conceptact.sim.demonstrator import run_episode
 
-    def add(obs, action):
-        writer.add_frame({**obs, ACTION: action})
+    for attempt in range(MAX_ATTEMPTS):
+        rng_seed, reset_seed = attempt_seeds(seed, job, jobs, attempt)
+        demo.rng = np.random.default_rng(rng_seed)
+        frames: list[dict] = []
+        info = run_episode(env, demo, seed=reset_seed, config=config.id, on_step=_append_to(frames))
+        if info["is_success"]:
+            return {k: np.stack([f[k] for f in frames]) for k in frames[0]}, attempt
+    raise DemonstratorFailed(f"configuration {config.id}: the demonstrator failed {MAX_ATTEMPTS} times")
 
-    info = run_episode(env, demo, seed=seed, config=config.id, on_step=add)
-    if not info["is_success"]:
-        writer.clear_episode_buffer()
-        return False, info["steps"]
-    writer.save_episode(task=config.description, concepts=dict(config.concepts))
-    return True, info["steps"]
+
+def _append_to(frames: list[dict]):
+    return lambda obs, action: frames.append({**obs, ACTION: action})
+
+
+_WORKER: dict = {}  # per collection worker process: its env and demonstrator, built on its first job
+
+
+def _record_in_worker(job: tuple) -> tuple[dict[str, np.ndarray], int]:
+    from conceptact.sim.demonstrator import ScriptedDemonstrator
+    from conceptact.sim.env import make_env
+
+    task, rule, image_size, config_id, seed, index, jobs = job
+    key = (task, rule, image_size)
+    if _WORKER.get("key") != key:
+        if "env" in _WORKER:
+            _WORKER["env"].close()
+        env = make_env(task, rule=rule, image_size=image_size, terminate_on_success=False)
+        _WORKER.update(key=key, env=env, demo=ScriptedDemonstrator(env))
+    env = _WORKER["env"]
+    return record_job(env, _WORKER["demo"], env.task.configuration(config_id), seed, index, jobs)
+
+
+def collection_workers(episodes: int, requested: int | None = None) -> int:
+    """Processes to collect ``episodes`` with: ``requested``, else one per core once there are ≥ 4 episodes
+    per process (a worker's start, ≈ 3 s, is then well paid for: an ordering demonstration takes ≈ 4.5 s).
+    """
+    from conceptact.workers import worker_count
+
+    if requested is not None:
+        return worker_count(episodes, requested)
+    return worker_count(max(1, episodes // 4))
 
 
 def collect_demonstrations(
@@ -93,8 +138,13 @@ def collect_demonstrations(
     video_codec: str = "av1",
     overwrite: bool = False,
     progress: bool = True,
+    workers: int | None = None,
 ) -> CollectSummary:
-    """Record ``episodes_per_config`` demonstrations of every selected configuration into a new dataset."""
+    """Record ``episodes_per_config`` demonstrations of every selected configuration into a new dataset.
+
+    ``workers`` processes run the demonstrator (None: :func:`collection_workers`); this one encodes and writes
+    the episodes in order, so the dataset does not depend on the number of workers.
+    """
     from tqdm import tqdm
 
     from conceptact.data import LeRobotDatasetWriter
@@ -120,20 +170,55 @@ def collect_demonstrations(
             overwrite=overwrite,
         )
         jobs = [c for c in chosen for _ in range(episodes_per_config)]
-        demo = ScriptedDemonstrator(env)
-        retries, frames, attempt = 0, 0, 0
+        n = collection_workers(len(jobs), workers)
+        if n > 1:
+            env.close()  # the workers build their own
+            args = [(task, env.task.rule, tuple(image_size), c.id, seed, j, len(jobs)) for j, c in enumerate(jobs)]
+            episodes = _in_workers(_record_in_worker, args, n)
+        else:
+            demo = ScriptedDemonstrator(env)
+            episodes = (record_job(env, demo, c, seed, j, len(jobs)) for j, c in enumerate(jobs))
+        retries, frames = 0, 0
         with writer:  # finalizes on success; on any error (or Ctrl-C) discards the partial dataset
-            for config in tqdm(jobs, desc=f"collect {task}/{split}", unit="ep", disable=not progress):
-                for _ in range(MAX_ATTEMPTS):
-                    demo.rng = np.random.default_rng([seed, attempt])  # one stream per attempt
-                    ok, steps = record_episode(env, demo, writer, config, seed=seed * 1_000_003 + attempt)
-                    attempt += 1
-                    if ok:
-                        frames += steps
-                        break
-                    retries += 1
-                else:
-                    raise DemonstratorFailed(f"configuration {config.id}: the demonstrator failed {MAX_ATTEMPTS} times")
+            bar = tqdm(
+                zip(jobs, episodes), total=len(jobs), desc=f"collect {task}/{split}", unit="ep", disable=not progress
+            )
+            for config, (columns, failed) in bar:
+                length = len(columns[ACTION])
+                for t in range(length):
+                    writer.add_frame({k: v[t] for k, v in columns.items()})
+                writer.save_episode(task=config.description, concepts=dict(config.concepts))
+                frames += length
+                retries += failed
     finally:
         env.close()
     return CollectSummary(out, len(jobs), len(chosen), frames, retries)
+
+
+def _in_workers(fn, args: list, workers: int):
+    """``fn(a)`` for each of ``args`` in ``workers`` spawned processes, yielded in order as they finish, with
+    at most ``2 × workers`` episodes in flight (a writer slower than its workers does not pile them up).
+    """
+    from collections import deque
+
+    from conceptact.workers import children_share_cores, spawn_context
+
+    with children_share_cores(workers):
+        pool = spawn_context().Pool(workers)
+        try:
+            pending: deque = deque()
+            todo = iter(args)
+            for a in todo:
+                pending.append(pool.apply_async(fn, (a,)))
+                if len(pending) >= 2 * workers:
+                    break
+            while pending:
+                result = pending.popleft().get()  # re-raises a worker's exception; `finally` stops the rest
+                for a in todo:
+                    pending.append(pool.apply_async(fn, (a,)))
+                    break
+                yield result
+            pool.close()
+        finally:
+            pool.terminate()
+            pool.join()
