@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -211,3 +212,44 @@ def test_reads_tasks_parquet_as_lerobot_0_4_writes_it(fresh_root):
 def test_video_index_is_at_the_front(dataset_root):
     head = (dataset_root / f"videos/{CAMERAS[0]}/chunk-000/file-000.mp4").read_bytes()[:64]
     assert b"moov" in head  # faststart, like LeRobot's files
+
+
+def test_a_killed_writers_staging_is_removed_by_the_next_one_a_running_ones_kept(tmp_path, capsys):
+    import subprocess
+    import sys
+
+    root = tmp_path / "ds"
+    hold = (
+        "import sys, time\n"
+        "from conceptact.data import LeRobotDatasetWriter\n"
+        "from tests.data.conftest import features\n"
+        "w = LeRobotDatasetWriter.create(sys.argv[1], fps=10, features=features(cameras=()))\n"
+        "print(w.staging, flush=True)\n"
+        "time.sleep(60)\n"
+    )
+    procs = [subprocess.Popen([sys.executable, "-c", hold, str(root)], stdout=subprocess.PIPE, text=True) for _ in "ab"]
+    try:
+        killed, alive = (Path(p.stdout.readline().strip()) for p in procs)
+        procs[0].kill()
+        procs[0].wait()
+        assert killed.is_dir() and alive.is_dir()
+        make_dataset(root, lengths=(2,))
+        assert not killed.exists() and alive.is_dir()  # never one whose process still runs
+        assert f"removed {killed}" in capsys.readouterr().err
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+
+
+def test_a_dataset_that_appeared_meanwhile_is_kept_and_so_is_the_new_one(tmp_path):
+    root = tmp_path / "ds"
+    w = LeRobotDatasetWriter.create(root, fps=10, features=features(cameras=()))
+    w.add_frame({"observation.state": np.zeros(6, np.float32), "action": np.zeros(6, np.float32)})
+    w.save_episode(task="x")
+    make_dataset(root, lengths=(3,))  # another writer finished first
+    with pytest.raises(FileExistsError, match="kept in") as err:
+        w.finalize()
+    kept = Path(str(err.value).rsplit("kept in ", 1)[1])
+    assert not kept.name.startswith(".") and LeRobotDataset(kept).num_frames == 1
+    assert LeRobotDataset(root).num_frames == 3

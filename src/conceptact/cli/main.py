@@ -6,21 +6,33 @@ import argparse
 import importlib
 import sys
 
-# Verb modules, in the order `conceptact --help` lists them. Each defines register(subparsers), which adds
-# its parser and sets `func` (args -> exit code).
+# Verb modules, in the order `conceptact --help` lists them: the workflow (record, annotate, train, evaluate,
+# study, report), then the tools around it. Each defines register(subparsers), which adds its parser and sets
+# `func` (args -> exit code).
 COMMANDS = [
-    "conceptact.cli.params",
-    "conceptact.cli.demo",
-    "conceptact.cli.train",
-    "conceptact.cli.annotate",
-    "conceptact.cli.concepts",
-    "conceptact.cli.tasks",
     "conceptact.cli.collect",
-    "conceptact.cli.render",
+    "conceptact.cli.annotate",
+    "conceptact.cli.train",
     "conceptact.cli.eval",
     "conceptact.cli.sweep",
     "conceptact.cli.report",
+    "conceptact.cli.demo",
+    "conceptact.cli.tasks",
+    "conceptact.cli.render",
+    "conceptact.cli.params",
+    "conceptact.cli.concepts",
 ]
+
+DESCRIPTION = """\
+Imitation learning with episode-level concepts: tag each demonstration with a few concepts (colour, shape,
+location, target, order), train an ACT policy that learns from them (ConceptACT), deploy it on camera and
+joint input alone. Data is LeRobot v3.0; the benchmark is a simulated SO-100 arm sorting and ordering.
+
+workflow: collect (or record with LeRobot) → annotate → train → eval → sweep → report"""
+
+EPILOG = """\
+first run: `conceptact demo` collects demonstrations, trains ACT and ConceptACT and compares them (≈ 25 min
+on 2 cores). `conceptact COMMAND --help` for each command."""
 
 
 class CLIError(Exception):
@@ -28,11 +40,26 @@ class CLIError(Exception):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="conceptact", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="conceptact",
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(name).register(sub)
     return parser
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("conceptact")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -12,13 +12,16 @@ Usage::
 Crash safety: everything is written into a hidden staging directory beside ``root`` and renamed onto
 ``root`` only by :meth:`finalize`, after all metadata exists. A killed process therefore leaves no
 directory that looks like a complete dataset, and an existing dataset is replaced (with
-``overwrite=True``) only at that final rename.
+``overwrite=True``) only at that final rename. The staging directory is named after the writing process
+(``.NAME.writing-PID-*``); the next writer of the same dataset removes those of processes no longer running.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import shutil
+import sys
 import uuid
 from collections.abc import Mapping
 from pathlib import Path
@@ -33,6 +36,32 @@ from conceptact.data import format as fmt
 from conceptact.data.concepts_io import ConceptAnnotations
 from conceptact.data.stats import aggregate, array_stats, image_stats, write_stats
 from conceptact.data.video import VideoFileWriter, lerobot_video_info
+
+
+def remove_stale_staging(root: Path) -> list[Path]:
+    """Remove the staging directories of ``root`` left by writers that were killed (their process is gone)."""
+    pattern = re.compile(rf"\.{re.escape(root.name)}\.writing-(\d+)-[0-9a-f]+")
+    removed = []
+    for path in sorted(root.parent.glob(f".{root.name}.writing-*")) if root.parent.is_dir() else []:
+        m = pattern.fullmatch(path.name)
+        if m and path.is_dir() and not _running(int(m.group(1))):
+            shutil.rmtree(path, ignore_errors=True)
+            print(
+                f"removed {path}: the partial dataset of process {m.group(1)}, which is no longer running",
+                file=sys.stderr,
+            )
+            removed.append(path)
+    return removed
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
 
 
 def _next_file(chunk: int, file: int, chunks_size: int) -> tuple[int, int]:
@@ -111,6 +140,7 @@ class LeRobotDatasetWriter:
             data_files_size_in_mb=data_files_size_in_mb,
             video_files_size_in_mb=video_files_size_in_mb,
         )
+        remove_stale_staging(root)
         staging = root.parent / f".{root.name}.writing-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         staging.mkdir(parents=True)
         return cls(root, staging, info, concept_schema, video_codec, overwrite, concept_source)
@@ -281,7 +311,10 @@ class LeRobotDatasetWriter:
         old = None
         if self.root.exists():
             if not self.overwrite:
-                raise FileExistsError(f"{self.root}: appeared while writing; the new dataset is kept in {self.staging}")
+                kept = self.root.parent / f"{self.root.name}.new-{uuid.uuid4().hex[:8]}"
+                os.replace(self.staging, kept)  # visible, and not a staging folder a later writer would clean
+                self._closed = True
+                raise FileExistsError(f"{self.root}: appeared while writing; the new dataset is kept in {kept}")
             old = self.root.parent / f".{self.root.name}.old-{uuid.uuid4().hex[:8]}"
             os.replace(self.root, old)
         os.replace(self.staging, self.root)
