@@ -296,3 +296,178 @@ def _train_output(dataset: Path, out: Path, policy_type: str, steps: int = 8, ov
     run = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     return run.stdout + run.stderr
+
+
+# --- the benchmark inside LeRobot's evaluation loop: --env.type=conceptact --------------------------------------
+EVAL = Path(sys.executable).with_name("lerobot-eval")
+
+
+class ReplayPolicy(torch.nn.Module):
+    """Replays fixed action sequences, one per sub-env (zeros once one runs out): LeRobot's loop scores them."""
+
+    def __init__(self, actions: list[np.ndarray]):
+        super().__init__()
+        self.actions, self.t = actions, 0
+
+    def reset(self):
+        self.t = 0
+
+    def select_action(self, batch):
+        rows = [a[self.t] if self.t < len(a) else np.zeros(6, np.float32) for a in self.actions]
+        self.t += 1
+        return torch.from_numpy(np.stack(rows))
+
+
+def demonstrator_episode(config: str, seed: int) -> tuple[np.ndarray, int]:
+    """The scripted demonstrator's actions in conceptact's own eval env, and the score they reach."""
+    from conceptact.sim import make_env
+    from conceptact.sim.demonstrator import ScriptedDemonstrator
+
+    env = make_env("sorting", image_size=(96, 128))
+    try:
+        demo = ScriptedDemonstrator(env)
+        obs, _ = env.reset(seed=seed, options={"config": config})
+        demo.reset()
+        actions, terminated, truncated = [], False, False
+        while not (demo.done or terminated or truncated):
+            action = demo.act(obs)
+            actions.append(action)
+            obs, _, terminated, truncated, info = env.step(action)
+        return np.stack(actions).astype(np.float32), info["score"]
+    finally:
+        env.close()
+
+
+def test_lerobots_loop_on_our_env_runs_conceptact_evals_episodes_and_scores_them_as_we_do():
+    """Seed S + i → configuration i of the held-out split (S a multiple of 10), the same initial state as
+    `conceptact eval --seed S`, and LeRobot's sum/max reward and success equal to our score and full score."""
+    from lerobot.envs.factory import make_env, make_env_config
+    from lerobot.scripts.lerobot_eval import rollout
+
+    from conceptact.sim import get_task
+
+    held_out = [c.id for c in get_task("sorting").configurations_for("eval")]
+    start = 1000  # lerobot-eval's default seed
+    episodes = [demonstrator_episode(held_out[i], start + i) for i in range(2)]
+    assert [score for _, score in episodes] == [3, 3]
+    cfg = make_env_config("conceptact", task="sorting")
+    vec = make_env(cfg, n_envs=2, use_async_envs=False)["conceptact"][0]
+    try:
+        identity = lambda x: x  # noqa: E731  (no normalisation: the actions are already in joint units)
+        data = rollout(
+            vec, ReplayPolicy([a for a, _ in episodes]), identity, identity, identity, identity,
+            seeds=[start, start + 1],
+        )  # fmt: skip
+        obs, reset_info = vec.reset(seed=[start, start + 1])
+        assert list(reset_info["config_id"]) == held_out[:2]
+        assert list(vec.call("task_description")) == [
+            get_task("sorting").configuration(c).description for c in held_out[:2]
+        ]
+    finally:
+        vec.close()
+    for env_ix, (actions, _) in enumerate(episodes):
+        done = int(torch.argmax(data["done"][env_ix].int()))
+        assert done == len(actions) - 1  # the episode ended where conceptact's did: on full score
+        rewards = data["reward"][env_ix, : done + 1]
+        assert rewards[:-1].abs().sum() == 0 and rewards[-1] == 3  # the score, once, at the end
+        assert bool(data["success"][env_ix, done])
+
+    from conceptact.sim import make_env as ours
+
+    env = ours("sorting", image_size=(96, 128))
+    try:
+        mine, _ = env.reset(seed=start + 1, options={"config": held_out[1]})
+    finally:
+        env.close()
+    np.testing.assert_array_equal(obs["agent_pos"][1], mine["observation.state"])
+    np.testing.assert_array_equal(obs["pixels"]["wrist"][1], mine["observation.images.wrist"])
+
+
+def test_lerobots_async_envs_build_ours_in_their_own_processes():
+    """lerobot-eval's default: sub-envs in forkserver processes, which must find the registered gym ids."""
+    from lerobot.envs.factory import make_env, make_env_config
+
+    from conceptact.sim import get_task
+
+    train = [c.id for c in get_task("ordering").configurations_for("train")]
+    vec = make_env(make_env_config("conceptact", task="ordering", split="train"), n_envs=2, use_async_envs=True)
+    vec = vec["conceptact"][0]
+    try:
+        assert type(vec).__name__ == "AsyncVectorEnv"
+        obs, info = vec.reset(seed=[0, 55])
+        assert list(info["config_id"]) == [train[0], train[55 % len(train)]]
+        assert obs["pixels"]["scene"].shape == (2, 96, 128, 3) and obs["agent_pos"].shape == (2, 6)
+    finally:
+        vec.close()
+
+
+SMALL_VIDEOS = {"render_height": 96, "render_width": 128}  # lerobot-eval renders up to 10 episodes
+
+
+def lerobot_eval(policy_dir: Path, out: Path, episodes: int, steps: int, **env) -> dict:
+    """Run lerobot-eval as a user would; its eval_info.json."""
+    cmd = [
+        str(EVAL),
+        f"--policy.path={policy_dir}",
+        "--env.type=conceptact",
+        *[f"--env.{k}={v}" for k, v in {"task": "sorting", "episode_length": steps, **SMALL_VIDEOS, **env}.items()],
+        f"--eval.n_episodes={episodes}",
+        f"--eval.batch_size={episodes}",
+        "--eval.use_async_envs=false",
+        "--policy.device=cpu",
+        f"--output_dir={out}",
+    ]
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env={"MUJOCO_GL": "egl", **os.environ})
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    return json.loads((out / "eval_info.json").read_text())
+
+
+def test_lerobot_eval_and_conceptact_eval_score_the_plugins_checkpoint_alike(trained, tmp_path):
+    out, _ = trained
+    info = lerobot_eval(out / "checkpoints" / "last" / "pretrained_model", tmp_path / "lerobot", episodes=2, steps=30)
+    ours = tmp_path / "eval.json"
+    cmd = [sys.executable, "-m", "conceptact.cli.main", "eval", "--checkpoint", str(out), "--task", "sorting"]
+    cmd += ["--episodes", "2", "--max-steps", "30", "--seed", "1000", "--out", str(ours), "--no-progress"]
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    (theirs,) = info["per_task"]
+    mine = json.loads(ours.read_text())["episodes"]
+    assert [e["seed"] for e in mine] == [1000, 1001] and info["overall"]["n_episodes"] == 2
+    assert theirs["metrics"]["sum_rewards"] == theirs["metrics"]["max_rewards"] == [e["score"] for e in mine]
+    assert theirs["metrics"]["successes"] == [e["success"] for e in mine]
+    assert len(theirs["metrics"]["video_paths"]) == 2 and all(
+        Path(p).is_file() for p in theirs["metrics"]["video_paths"]
+    )
+
+
+def test_lerobot_eval_scores_lerobots_own_act_trained_on_a_collected_dataset(dataset, tmp_path):
+    out = tmp_path / "act"
+    cmd = [
+        str(TRAIN),
+        "--dataset.repo_id=local/test",
+        f"--dataset.root={dataset}",
+        "--policy.type=act",
+        "--policy.dim_model=32",
+        "--policy.n_heads=2",
+        "--policy.dim_feedforward=64",
+        "--policy.chunk_size=4",
+        "--policy.n_action_steps=4",
+        "--policy.n_encoder_layers=1",
+        "--policy.n_decoder_layers=1",
+        "--policy.use_vae=false",
+        "--policy.pretrained_backbone_weights=null",
+        "--policy.push_to_hub=false",
+        "--policy.device=cpu",
+        "--steps=2",
+        "--batch_size=2",
+        f"--output_dir={out}",
+        "--save_freq=2",
+        "--wandb.enable=false",
+        "--num_workers=0",
+    ]
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env={"MUJOCO_GL": "egl", **os.environ})
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    info = lerobot_eval(out / "checkpoints" / "last" / "pretrained_model", tmp_path / "eval", episodes=3, steps=10)
+    (scored,) = info["per_task"]
+    assert len(scored["metrics"]["max_rewards"]) == 3 and info["overall"]["n_episodes"] == 3
+    assert all(0 <= r <= 3 for r in scored["metrics"]["max_rewards"]) and "pc_success" in info["overall"]
