@@ -464,9 +464,18 @@ def test_lerobot_eval_scores_lerobots_own_act_trained_on_a_collected_dataset(dat
         "--save_freq=2",
         "--wandb.enable=false",
         "--num_workers=0",
+        # evaluating in our env while it trains (LeRobot 0.6's flag; --eval_freq before)
+        "--env.type=conceptact",
+        "--env.episode_length=10",
+        *[f"--env.{k}={v}" for k, v in SMALL_VIDEOS.items()],
+        "--env_eval_freq=2",
+        "--eval.n_episodes=1",
+        "--eval.batch_size=1",
     ]
     run = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env={"MUJOCO_GL": "egl", **os.environ})
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    assert "Eval policy at step 2" in run.stdout + run.stderr
+    assert (out / "eval" / "videos_step_000002" / "conceptact_0" / "eval_episode_0.mp4").is_file()
     info = lerobot_eval(out / "checkpoints" / "last" / "pretrained_model", tmp_path / "eval", episodes=3, steps=10)
     (scored,) = info["per_task"]
     assert len(scored["metrics"]["max_rewards"]) == 3 and info["overall"]["n_episodes"] == 3
