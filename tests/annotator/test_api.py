@@ -21,7 +21,7 @@ from conceptact.annotator.store import AnnotationStore
 from conceptact.cli.main import main
 from conceptact.data import LeRobotDataset
 from conceptact.data.annotate import parse_schema
-from conceptact.data.concepts_io import ConceptAnnotations
+from conceptact.data.concepts_io import ConceptAnnotations, episode_version
 from conceptact.data.format import CONCEPTS_PATH, INFO_PATH
 from tests.annotator.conftest import TEMPLATE
 from tests.data.conftest import make_dataset
@@ -42,6 +42,7 @@ def test_list_reports_schema_states_coverage_and_version(client, annotated):
     assert data["schema"][0]["values"] == ["cube", "cylinder", "rectangle"]
     assert data["version"] == digest(annotated / CONCEPTS_PATH)
     assert [e["state"] for e in data["episodes"]] == ["complete", "complete", "none"]
+    assert [e["version"] for e in data["episodes"]] == [episode_version(e["values"]) for e in data["episodes"]]
     assert data["episodes"][1]["values"] == {"shape": "cylinder", "color": "green"}
     assert data["episodes"][1]["task"] == "Pick up the green cylinder"
     assert [e["length"] for e in data["episodes"]] == [30, 40, 25]
@@ -71,20 +72,63 @@ def test_get_gives_each_cameras_window_inside_the_shared_file(client, annotated)
 def test_set_saves_atomically_with_backup_and_new_version(client, annotated):
     path = annotated / CONCEPTS_PATH
     before = path.read_bytes()
-    version = client.get("/api/dataset").json()["version"]
+    version = client.get("/api/episodes/2").json()["version"]
     r = client.put("/api/episodes/2", json={"values": {"color": "blue"}, "version": version})
     assert r.status_code == 200, r.text
     body = r.json()
     assert body["episode"]["state"] == "partial" and body["episode"]["values"] == {"color": "blue"}
-    assert body["version"] == digest(path) != version
-    assert body["coverage"]["partial"] == 1
+    assert body["version"] == body["episode"]["version"] == episode_version({"color": "blue"}) != version
+    assert body["file_version"] == digest(path)
+    assert body["coverage"]["partial"] == 1 and body["states"] == ["complete", "complete", "partial"]
     assert ConceptAnnotations.load(annotated).get(2) == {"color": "blue"}
     assert path.with_name("concepts.json.bak").read_bytes() == before
-    # null marks a class unknown (removes it); the next write carries the version the last one returned
-    r = client.put("/api/episodes/1", json={"values": {"shape": None}, "version": body["version"]})
+    # null marks a class unknown (removes it); each episode's save carries that episode's version
+    one = client.get("/api/episodes/1").json()["version"]
+    r = client.put("/api/episodes/1", json={"values": {"shape": None}, "version": one})
     assert r.status_code == 200, r.text
     assert ConceptAnnotations.load(annotated).get(1) == {"color": "green"}
     assert client.get("/api/episodes/1").json()["state"] == "partial"
+
+
+def test_two_annotators_on_different_episodes_both_save(client, annotated):
+    """Each saves its own episode with the version its own last save returned: none refused, both kept."""
+    versions = {e: client.get(f"/api/episodes/{e}").json()["version"] for e in (0, 2)}
+    for value in ("red", "green", "blue"):
+        for ep in (0, 2):
+            r = client.put(f"/api/episodes/{ep}", json={"values": {"color": value}, "version": versions[ep]})
+            assert r.status_code == 200, r.text
+            versions[ep] = r.json()["version"]
+    on_disk = ConceptAnnotations.load(annotated)
+    assert on_disk.get(0)["color"] == on_disk.get(2)["color"] == "blue"
+    assert on_disk.get(0)["shape"] == "cube"  # what episode 0 held before
+
+
+def test_two_annotators_on_one_episode_from_one_version_one_wins(client, annotated):
+    version = client.get("/api/episodes/2").json()["version"]
+    first = client.put("/api/episodes/2", json={"values": {"color": "red"}, "version": version})
+    second = client.put("/api/episodes/2", json={"values": {"color": "blue"}, "version": version})
+    assert (first.status_code, second.status_code) == (200, 409)
+    assert "episode 2" in second.json()["error"] and "'red'" in second.json()["error"]
+    assert ConceptAnnotations.load(annotated).get(2) == {"color": "red"}
+
+
+def test_a_cli_import_beside_a_live_page_keeps_the_pages_picks(client, annotated, tmp_path):
+    from conceptact.cli.main import main
+
+    version = client.get("/api/episodes/2").json()["version"]
+    assert client.put("/api/episodes/2", json={"values": {"color": "blue"}, "version": version}).status_code == 200
+    csv = tmp_path / "labels.csv"
+    csv.write_text("episode_index,shape,color\n0,rectangle,red\n")
+    assert main(["annotate", str(annotated), "--file", str(csv), "--replace"]) == 0
+    ann = ConceptAnnotations.load(annotated)
+    assert ann.get(2) == {"color": "blue"} and ann.get(0) == {"shape": "rectangle", "color": "red"}
+    page_version = client.get("/api/episodes/1").json()["version"]
+    stale = ConceptAnnotations.load(annotated, num_episodes=3)  # an import that read before the next pick
+    assert client.put("/api/episodes/1", json={"values": {"color": "blue"}, "version": page_version}).status_code == 200
+    stale.set(0, {"color": "green"})
+    stale.save(annotated)  # another episode: lands, and the page's pick on episode 1 stays
+    ann = ConceptAnnotations.load(annotated)
+    assert ann.get(1)["color"] == "blue" and ann.get(0)["color"] == "green"
 
 
 @pytest.mark.parametrize(
@@ -99,7 +143,7 @@ def test_set_saves_atomically_with_backup_and_new_version(client, annotated):
 def test_bad_values_are_400_naming_them_and_write_nothing(client, annotated, values, needle):
     path = annotated / CONCEPTS_PATH
     before = path.read_bytes()
-    version = client.get("/api/dataset").json()["version"]
+    version = client.get("/api/episodes/2").json()["version"]
     r = client.put("/api/episodes/2", json={"values": values, "version": version})
     assert r.status_code == 400
     assert needle in r.json()["error"]
@@ -119,24 +163,27 @@ def test_missing_episode_and_bad_bodies(client):
     assert client.put("/api/episodes/0", json={"values": {"color": "red"}}).status_code == 400
 
 
-def test_file_changed_by_another_process_is_a_409_and_keeps_its_content(client, annotated):
+def test_episode_changed_by_another_process_is_a_409_and_keeps_its_content(client, annotated):
     path = annotated / CONCEPTS_PATH
-    version = client.get("/api/dataset").json()["version"]
+    version = client.get("/api/episodes/2").json()["version"]
+    others = client.get("/api/episodes/0").json()["version"]
     other = ConceptAnnotations.load(annotated, num_episodes=3)  # e.g. `conceptact annotate --file` meanwhile
     other.set(2, {"shape": "cube"})
     other.save(annotated)
     theirs = path.read_bytes()
     r = client.put("/api/episodes/2", json={"values": {"shape": "rectangle"}, "version": version})
     assert r.status_code == 409 and r.json()["conflict"] is True
-    assert "changed on disk" in r.json()["error"] and "not saved" in r.json()["error"]
+    assert "episode 2 was changed" in r.json()["error"] and "not saved" in r.json()["error"]
+    assert "'cube'" in r.json()["error"]  # what it holds now
     assert path.read_bytes() == theirs
     # after a reload the page sees their value and may change it
     fresh = client.get("/api/dataset").json()
     assert fresh["episodes"][2]["values"] == {"shape": "cube"}
-    r = client.put("/api/episodes/2", json={"values": {"shape": "rectangle"}, "version": fresh["version"]})
+    again = fresh["episodes"][2]["version"]
+    r = client.put("/api/episodes/2", json={"values": {"shape": "rectangle"}, "version": again})
     assert r.status_code == 200
-    # a second tab still holding the first version is refused too
-    assert client.put("/api/episodes/0", json={"values": {"color": "red"}, "version": version}).status_code == 409
+    # a page holding episode 0's version from before is not refused: nobody touched episode 0
+    assert client.put("/api/episodes/0", json={"values": {"color": "red"}, "version": others}).status_code == 200
 
 
 def test_dataset_rewritten_on_disk_is_a_409(client, annotated):
@@ -146,7 +193,7 @@ def test_dataset_rewritten_on_disk_is_a_409(client, annotated):
     info.write_text(json.dumps(data))
     r = client.get("/api/dataset")
     assert r.status_code == 409 and "info.json changed on disk" in r.json()["error"]
-    version = digest(annotated / CONCEPTS_PATH)
+    version = episode_version({})
     assert client.put("/api/episodes/2", json={"values": {"shape": "cube"}, "version": version}).status_code == 409
 
 

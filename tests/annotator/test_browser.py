@@ -95,7 +95,7 @@ def test_page_shows_a_conflict_and_saves_nothing_over_it(tmp_path, page):
         page.keyboard.press("1")
         saved(page)
         assert page.is_visible("#error")
-        assert "changed on disk" in page.inner_text("#error-text")
+        assert "episode 2 was changed" in page.inner_text("#error-text")
         assert (root / CONCEPTS_PATH).read_bytes() == theirs
         assert page.inner_text("#save-status") == "not saved"
         # reloading shows their value; a pick then saves
@@ -105,10 +105,17 @@ def test_page_shows_a_conflict_and_saves_nothing_over_it(tmp_path, page):
         page.keyboard.press("3")
         saved(page)
         assert ConceptAnnotations.load(root).get(2) == {"color": "red", "shape": "rectangle"}
+        # another annotator finishes... un-finishes episode 1 meanwhile: no conflict, and the list shows it
+        other = ConceptAnnotations.load(root, num_episodes=3)
+        other.set(1, {"color": None})
+        other.save(root)
+        assert page.get_attribute("#episode-list li[data-episode='1']", "data-state") == "complete"
         page.keyboard.press("ArrowDown")  # past the last class: stays on color
         page.keyboard.press("2")
         saved(page)
         assert ConceptAnnotations.load(root).get(2) == {"color": "green", "shape": "rectangle"}
+        assert ConceptAnnotations.load(root).get(1) == other.get(1)
+        assert page.get_attribute("#episode-list li[data-episode='1']", "data-state") == "partial"
         assert not page.is_visible("#error")
 
 

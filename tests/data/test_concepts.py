@@ -139,21 +139,54 @@ def test_cli_interactive_eof_keeps_partial_answers(fresh_root, monkeypatch, caps
     assert LeRobotDataset(fresh_root).concepts.get(2) == {"shape": "cube"}
 
 
-def test_a_save_over_a_file_another_process_changed_is_refused(fresh_root):
+def test_a_save_over_an_episode_another_process_changed_is_refused(fresh_root):
     mine = ConceptAnnotations.load(fresh_root, num_episodes=3)
     theirs = ConceptAnnotations.load(fresh_root, num_episodes=3)
     theirs.set(2, {"color": "blue"})
     theirs.save(fresh_root)
     written = (fresh_root / "meta/concepts.json").read_bytes()
     mine.set(2, {"color": "red"})
-    with pytest.raises(ConcurrentEditError, match="changed on disk since it was read"):
+    with pytest.raises(ConcurrentEditError, match=r"episode 2 was changed by another process .*'color': 'blue'"):
         mine.save(fresh_root)
     assert (fresh_root / "meta/concepts.json").read_bytes() == written
     theirs.set(2, {"shape": "cube"})  # the last writer's own file: its next save goes through
     theirs.save(fresh_root)
     fresh = ConceptAnnotations(SCHEMA, num_episodes=3)  # made from scratch while a file exists
-    with pytest.raises(ConcurrentEditError):
+    fresh.set(0, {"color": "red"})  # episode 0 holds values there already
+    with pytest.raises(ConcurrentEditError, match="episode 0"):
         fresh.save(fresh_root)
+
+
+def test_writers_of_different_episodes_both_land_and_keep_each_others_values(fresh_root):
+    a = ConceptAnnotations.load(fresh_root, num_episodes=3)
+    b = ConceptAnnotations.load(fresh_root, num_episodes=3)
+    before = ConceptAnnotations.load(fresh_root, num_episodes=3)
+    a.set(2, {"color": "blue", "shape": "cube"})
+    a.save(fresh_root)
+    b.set(1, {"color": "green"}, replace=False)
+    b.update({0: {"color": None}})  # a removal is a change too
+    b.save(fresh_root)  # the file changed since b read it, but not episodes 0 or 1
+    on_disk = ConceptAnnotations.load(fresh_root, num_episodes=3)
+    assert on_disk.get(2) == {"color": "blue", "shape": "cube"}
+    assert on_disk.get(1) == {**before.get(1), "color": "green"}
+    assert "color" not in on_disk.get(0)
+    assert b.get(2) == on_disk.get(2) and b.disk_version == on_disk.disk_version  # b now holds the file
+    a.set(2, {"shape": "rectangle"})  # a's next save, again over b's write
+    a.save(fresh_root)
+    assert ConceptAnnotations.load(fresh_root, num_episodes=3).get(1) == on_disk.get(1)
+
+
+def test_a_schema_changed_meanwhile_refuses_saves_made_against_the_old_one(fresh_root):
+    from conceptact.data.annotate import parse_schema
+
+    old = ConceptAnnotations.load(fresh_root, num_episodes=3)
+    other = ConceptAnnotations.load(fresh_root, num_episodes=3)
+    wider = parse_schema(class_specs=[f"{c.name}={','.join(c.values)}" for c in other.schema.classes] + ["size=s,l"])
+    other.with_schema(wider).save(fresh_root)
+    old.set(2, {"color": "red"})
+    with pytest.raises(ConcurrentEditError, match="concept schema was changed"):
+        old.save(fresh_root)
+    assert ConceptAnnotations.load(fresh_root).schema == wider
 
 
 def test_cli_interactive_keeps_what_another_process_saved_meanwhile(fresh_root, monkeypatch, capsys):

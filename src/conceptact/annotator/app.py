@@ -5,8 +5,9 @@ Routes (the JSON API is what the page uses and what the tests drive):
 * ``GET /``: the page; ``GET /static/…``: its script and style.
 * ``GET /api/dataset``: schema, version, coverage, every episode's task, state, values and suggestion.
 * ``GET /api/episodes/{n}``: one episode, with a video segment (url, start, end) per camera.
-* ``PUT /api/episodes/{n}`` ``{"values": {class: value | null}, "version": v}``: 200 with the new
-  version, 400 for a value the schema rejects, 409 when the file changed on disk since ``v``.
+* ``PUT /api/episodes/{n}`` ``{"values": {class: value | null}, "version": v}`` (``v``: the episode's version
+  as last read or returned): 200 with its new version and every episode's state, 400 for a value the schema
+  rejects, 409 when that episode (or the schema) changed on disk since ``v``; other episodes may have.
 * ``GET /videos/{id}``: a dataset mp4, with HTTP range requests so the browser seeks inside the file
   that many episodes share.
 

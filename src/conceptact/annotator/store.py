@@ -1,11 +1,13 @@
 """What the annotation page reads and writes, independent of HTTP.
 
 The store never trusts its own memory of ``meta/concepts.json``: every write re-reads the file,
-compares its digest with the version the page last saw, applies one episode's change through
+compares *that episode's* values with the version the page last saw of them, applies the change through
 :class:`ConceptAnnotations` (the CLI's validation) and saves through its atomic writer (which keeps
-``concepts.json.bak``). Another process that wrote the file in between (a second tab, ``conceptact
-annotate --file``, an editor) makes the write fail with :class:`ConflictError` instead of being
-silently overwritten; ``meta/info.json`` changing (episodes added or rewritten) does the same.
+``concepts.json.bak`` and, under the file lock, writes only this change into the file as it is then).
+Annotators on other episodes (other tabs, other people, ``conceptact annotate --file``) never block each
+other; a save whose episode someone else changed meanwhile fails with :class:`ConflictError` naming what
+the episode holds now, as does a schema changed underneath or ``meta/info.json`` changing (episodes added
+or rewritten).
 """
 
 from __future__ import annotations
@@ -156,6 +158,7 @@ class AnnotationStore:
             "state": episode_state(values, len(self.schema)),
             "values": values,
             "suggestion": self.suggestions.get(ep, {}),
+            "version": ann.version_of(ep),  # what a save of this episode must carry
         }
 
     def overview(self) -> dict:
@@ -170,7 +173,7 @@ class AnnotationStore:
             "cameras": self.cameras,
             "schema": self.schema.to_list(),
             "template": self.template,
-            "version": version,
+            "version": version,  # of the whole file (each episode's own is in its summary)
             "coverage": ann.coverage(self.num_episodes),
             "episodes": [self._summary(ep, ann) for ep in range(self.num_episodes)],
         }
@@ -188,7 +191,7 @@ class AnnotationStore:
                 {"camera": s.camera, "url": f"/videos/{s.file_id}", "start": s.start, "end": s.end}
                 for s in self._segments[ep]
             ],
-            "version": version,
+            "file_version": version,
         }
 
     def video_file(self, file_id: int) -> Path:
@@ -198,31 +201,37 @@ class AnnotationStore:
 
     # --- writes -----------------------------------------------------------------------------------
     def set_values(self, episode: int, values: Mapping[str, str | None], version: str) -> dict:
-        """Apply ``{class: value name, or None for unknown}`` to one episode if ``version`` is current.
+        """Apply ``{class: value name, or None for unknown}`` to one episode if ``version`` (that episode's, as
+        the page read it) is still current; other episodes may have changed meanwhile.
 
-        Raises :class:`ConflictError` when the file changed since ``version`` was read, ``ValueError``
-        (class and value named) for anything the schema rejects; neither writes anything.
+        Raises :class:`ConflictError` when the episode (or the schema, or the dataset) changed since, ``ValueError``
+        (class and value named) for anything the schema rejects; neither writes anything. The reply carries
+        every episode's state as the file holds it now, so a page shows the other annotators' progress.
         """
         ep = self._check_episode(episode)
         if not isinstance(values, Mapping) or not values:
             raise ValueError("expected 'values': an object of concept class → value name (or null for unknown)")
+        if not isinstance(version, str):
+            raise ValueError("expected 'version': the episode's version as the page last read it (a string)")
         with self._lock:
             self._check_dataset()
-            current, ann = self._read()
-            if version != current:
+            _, ann = self._read()
+            if version != ann.version_of(ep):
                 raise ConflictError(
-                    f"{self.concepts_path} changed on disk since this page read it (another process or tab "
-                    "wrote it); your change was not saved: reload to see the file as it is now"
+                    f"episode {ep} was changed by another annotator since this page read it (it now holds "
+                    f"{ann.get(ep) or 'nothing'}); your change was not saved: reload to see it"
                 )
             ann.set(ep, values)
-            try:  # re-checks the version under an OS lock: another process cannot slip in between
+            try:  # under the file lock: written into the file as it is then, other episodes' edits kept
                 ann.save(self.root)
             except ConcurrentEditError as err:
                 raise ConflictError(f"{err}; your change was not saved") from None
         return {
             "episode": self._summary(ep, ann),
-            "version": ann.disk_version,  # what this save wrote, not a later writer's
+            "version": ann.version_of(ep),
+            "file_version": ann.disk_version,  # what this save wrote, not a later writer's
             "coverage": ann.coverage(self.num_episodes),
+            "states": [episode_state(ann.get(e), len(self.schema)) for e in range(self.num_episodes)],
         }
 
 

@@ -10,9 +10,11 @@ so nothing per-frame is stored; :meth:`ConceptAnnotations.encode` is the mapping
 
 Every write is atomic (temp file + ``os.replace``) and keeps the previous file as
 ``concepts.json.bak``; a validation error raises before anything touches the disk. Writers in several
-processes (the web page, a CLI import, an interactive prompt) never overwrite each other silently: an
-object remembers the version (digest) of the file it was loaded from, and :meth:`ConceptAnnotations.save`
-compares it with the file on disk under an exclusive lock on ``meta/`` before replacing it.
+processes (annotators on the web page, a CLI import, an interactive prompt) never overwrite each other:
+an object remembers the file it was loaded from (its digest and every episode's values), and
+:meth:`ConceptAnnotations.save`, under an exclusive lock on ``meta/``, re-reads the file and writes only
+this object's own changes into it. Episodes others changed meanwhile are kept; a conflict is an episode
+both changed (or a schema changed under the other), refused naming the episode and what it holds now.
 """
 
 from __future__ import annotations
@@ -45,6 +47,12 @@ class ConcurrentEditError(ValueError):
 def file_version(raw: bytes | None) -> str | None:
     """The version of a concepts.json: a digest of its bytes (``None``: no file)."""
     return None if raw is None else hashlib.sha256(raw).hexdigest()[:20]
+
+
+def episode_version(values: Mapping[str, str] | None) -> str:
+    """The version of one episode's values (what a writer read them as): a digest of their content."""
+    raw = json.dumps(dict(values or {}), sort_keys=True, separators=(",", ":")).encode()
+    return hashlib.sha256(raw).hexdigest()[:12]
 
 
 def _read_bytes(path: Path) -> bytes | None:
@@ -85,6 +93,7 @@ class ConceptAnnotations:
         self.source = _check_source(source)
         self.disk_version: str | None = None  # version of the file these were read from; None: no file
         self._values: dict[int, EpisodeValues] = {}
+        self._base: ConceptAnnotations | None = None  # the file as read (schema, values): what save() diffs
         for ep, values in (episodes or {}).items():
             self.set(ep, values)
 
@@ -197,7 +206,7 @@ class ConceptAnnotations:
     def copy(self) -> ConceptAnnotations:
         new = ConceptAnnotations(self.schema, num_episodes=self.num_episodes, source=self.source)
         new._values = {e: dict(v) for e, v in self._values.items()}
-        new.disk_version = self.disk_version
+        new.disk_version, new._base = self.disk_version, self._base
         return new
 
     def with_schema(self, schema: ConceptSchema) -> ConceptAnnotations:
@@ -219,7 +228,7 @@ class ConceptAnnotations:
             )
         new = ConceptAnnotations(schema, num_episodes=self.num_episodes, source=self.source)
         new._values = {e: dict(v) for e, v in self._values.items()}
-        new.disk_version = self.disk_version
+        new.disk_version, new._base = self.disk_version, self._base
         return new
 
     # --- serialisation ----------------------------------------------------------------------------
@@ -257,6 +266,7 @@ class ConceptAnnotations:
             raise ValueError(f"{where}: invalid JSON ({err})") from None
         ann = cls.from_dict(data, num_episodes=num_episodes, where=where)
         ann.disk_version = file_version(raw)
+        ann._base = ann.copy()
         return ann
 
     @classmethod
@@ -266,27 +276,73 @@ class ConceptAnnotations:
         raw = _read_bytes(path) if path.is_file() else None
         return None if raw is None else cls.from_bytes(raw, num_episodes=num_episodes, where=str(path))
 
-    def save(self, root: Path) -> Path:
-        """Atomically replace ``meta/concepts.json``, first copying the previous one to ``.bak``.
+    def version_of(self, episode: int) -> str:
+        """:func:`episode_version` of one episode's values here."""
+        return episode_version(self._values.get(int(episode)))
 
-        Refuses (:class:`ConcurrentEditError`, nothing written) when the file on disk is no longer the
-        one these annotations were read from (or appeared since they were made from scratch).
+    def changed_episodes(self) -> list[int]:
+        """Episodes whose values differ from the file these were read from (all, if read from none)."""
+        base = self._base._values if self._base is not None else {}
+        return sorted(e for e in set(self._values) | set(base) if self._values.get(e, {}) != base.get(e, {}))
+
+    def save(self, root: Path) -> Path:
+        """Atomically write these annotations' changes into ``meta/concepts.json`` as it is now, first copying
+        the previous file to ``.bak``.
+
+        The file unchanged since it was read: written as it is here (schema changes included). Changed by
+        another writer: only the episodes changed here are written into it, the others' edits kept; refused
+        (:class:`ConcurrentEditError`, nothing written) if one of those episodes, or the schema, changed there
+        too. Afterwards this object holds the file as written.
         """
         path = Path(root) / CONCEPTS_PATH
         path.parent.mkdir(parents=True, exist_ok=True)
         with _locked(path.parent):
             on_disk = _read_bytes(path)
-            if file_version(on_disk) != self.disk_version:
-                raise ConcurrentEditError(
-                    f"{path} changed on disk since it was read (another process wrote it); nothing was "
-                    "written: reload it and make the change again"
-                )
+            merged = self if file_version(on_disk) == self.disk_version else self._merged_into(on_disk, path)
             if on_disk is not None:
                 atomic_write_bytes(path.with_name(path.name + BACKUP_SUFFIX), on_disk)
-            raw = json_bytes(self.to_dict())
+            raw = json_bytes(merged.to_dict())
             atomic_write_bytes(path, raw)
-            self.disk_version = file_version(raw)
+        self.schema, self.source = merged.schema, merged.source
+        self._values = {e: dict(v) for e, v in merged._values.items()}
+        self.disk_version = file_version(raw)
+        self._base = self.copy()
         return path
+
+    def _merged_into(self, on_disk: bytes | None, path: Path) -> ConceptAnnotations:
+        """The changes made here, applied to the file another writer left (or ConcurrentEditError)."""
+        if on_disk is None:
+            if self.disk_version is not None:
+                raise ConcurrentEditError(
+                    f"{path} was deleted by another process since it was read; nothing was written"
+                )
+            theirs = ConceptAnnotations(self.schema, num_episodes=self.num_episodes, source=self.source)
+        else:
+            theirs = ConceptAnnotations.from_bytes(on_disk, num_episodes=self.num_episodes, where=str(path))
+        base = self._base or ConceptAnnotations(self.schema, num_episodes=self.num_episodes)
+        if theirs.schema != base.schema or (self.schema != base.schema and theirs._values != base._values):
+            raise ConcurrentEditError(
+                f"{path}: its concept schema was changed by another process since it was read (now "
+                f"{theirs.schema.names}); nothing was written: reload it and make the change again"
+            )
+        mine = self.changed_episodes()
+        clash = [e for e in mine if theirs._values.get(e, {}) != base._values.get(e, {})]
+        if clash:
+            ep = clash[0]
+            raise ConcurrentEditError(
+                f"{path}: episode {ep} was changed by another process since it was read (it now holds "
+                f"{theirs.get(ep) or 'nothing'}); nothing was written: reload it and make the change again"
+                + (f" (also episodes {clash[1:]})" if len(clash) > 1 else "")
+            )
+        merged = theirs.copy() if self.schema == base.schema else self.copy()
+        for ep in mine:
+            if self._values.get(ep):
+                merged._values[ep] = dict(self._values[ep])
+            else:
+                merged._values.pop(ep, None)
+        if self.source != base.source:
+            merged.source = self.source
+        return merged
 
 
 def _check_source(source: Mapping[str, str] | None) -> dict[str, str] | None:
@@ -316,4 +372,11 @@ def schema_from_values(assignments: Iterable[Mapping[str, str]], order: list[str
     return ConceptSchema.from_dict(classes)
 
 
-__all__ = ["ConceptAnnotations", "ConcurrentEditError", "file_version", "schema_from_values", "CONCEPTS_VERSION"]
+__all__ = [
+    "ConceptAnnotations",
+    "ConcurrentEditError",
+    "episode_version",
+    "file_version",
+    "schema_from_values",
+    "CONCEPTS_VERSION",
+]

@@ -1,14 +1,15 @@
 // The annotation page: episode list, synchronised camera videos, one picker per concept class.
-// Every pick is sent at once (PUT /api/episodes/N with the version last read); saves run one after
-// another so each carries the version the previous one returned. A 409 (the file changed on disk)
-// stops saving until the page is reloaded from disk.
+// Every pick is sent at once (PUT /api/episodes/N with that episode's version as last read); saves run one
+// after another so each carries the version the previous one of its episode returned. Other annotators'
+// saves of other episodes never conflict; each reply refreshes every episode's state in the list. A 409
+// (this episode, or the schema, changed elsewhere) stops saving until the page is reloaded from disk.
 "use strict";
 
 const $ = (id) => document.getElementById(id);
 
 const S = {
   data: null, // GET /api/dataset
-  version: null, // digest of meta/concepts.json as this page last read or wrote it
+  versions: {}, // episode index → its values' version as this page last read or wrote them
   episodes: [], // summaries, by episode index
   current: null, // GET /api/episodes/N of the selected episode
   active: 0, // highlighted concept class
@@ -59,7 +60,7 @@ function setPending(delta) {
 async function loadDataset(keep) {
   const data = await api("GET", "/api/dataset");
   S.data = data;
-  S.version = data.version;
+  S.versions = Object.fromEntries(data.episodes.map((ep) => [ep.index, ep.version]));
   S.episodes = data.episodes;
   S.conflict = false;
   $("dataset-name").textContent = data.name;
@@ -128,6 +129,7 @@ async function selectEpisode(index) {
   }
   if (token !== S.selectToken) return; // a later selection won
   S.current = detail;
+  S.versions[index] = detail.version;
   S.episodes[index] = { ...S.episodes[index], values: detail.values, state: detail.state };
   const missing = S.data.schema.findIndex((c) => !(c.name in detail.values));
   S.active = missing >= 0 ? missing : 0;
@@ -244,11 +246,16 @@ function save(index, change) {
   $("save-status").textContent = "saving…";
   S.queue = S.queue.then(async () => {
     try {
-      if (S.conflict) throw Object.assign(new Error("not saved: meta/concepts.json changed on disk; reload first"), { conflict: true });
-      const result = await api("PUT", `/api/episodes/${index}`, { values: change, version: S.version });
+      if (S.conflict) throw Object.assign(new Error("not saved: an episode changed elsewhere; reload first"), { conflict: true });
+      const result = await api("PUT", `/api/episodes/${index}`, { values: change, version: S.versions[index] });
       inflight.splice(inflight.indexOf(entry), 1);
-      S.version = result.version;
+      S.versions[index] = result.version;
       S.episodes[index] = { ...S.episodes[index], ...result.episode };
+      result.states.forEach((state, i) => {
+        if (i === index || S.episodes[i].state === state) return;
+        S.episodes[i] = { ...S.episodes[i], state }; // another annotator's progress
+        updateListItem(i);
+      });
       if (S.current && S.current.index === index) {
         S.current.values = withInflight(index, result.episode.values);
         S.current.state = result.episode.state;
