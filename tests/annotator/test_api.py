@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+import urllib.error
 import urllib.request
 
 import pyarrow.parquet as pq
@@ -321,3 +322,72 @@ def test_cli_web_serves_the_dataset(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_a_token_gates_every_request_and_is_set_as_a_cookie_on_first_visit(store, annotated):
+    path = annotated / CONCEPTS_PATH
+    before = path.read_bytes()
+    app = create_app(store, ["*"], token="s3cret-token")
+    stranger = TestClient(app, base_url="http://192.0.2.7")
+    for method, url in (("GET", "/"), ("GET", "/api/dataset"), ("GET", "/videos/0"), ("GET", "/?token=wrong")):
+        r = stranger.request(method, url)
+        assert r.status_code == 403 and "token" in r.json()["error"], url
+    r = stranger.put("/api/episodes/2", json={"values": {"color": "red"}, "version": episode_version({})})
+    assert r.status_code == 403 and path.read_bytes() == before
+    annotator = TestClient(app, base_url="http://192.0.2.7")
+    first = annotator.get("/?token=s3cret-token")  # the URL the CLI prints
+    assert first.status_code == 200 and "conceptact_token=s3cret-token" in first.headers["set-cookie"]
+    assert "HttpOnly" in first.headers["set-cookie"]
+    assert annotator.get("/api/dataset").status_code == 200  # the cookie from now on
+    assert annotator.get("/videos/0").status_code == 200
+    assert (
+        annotator.put("/api/episodes/2", json={"values": {"color": "red"}, "version": episode_version({})}).status_code
+        == 200
+    )
+    # without a token (localhost): served as before
+    assert TestClient(create_app(store), base_url="http://127.0.0.1").get("/api/dataset").status_code == 200
+
+
+def _start_web(root, *extra) -> tuple[subprocess.Popen, list[str]]:
+    """`conceptact annotate ROOT --web --port 0 ...` in its own process, and what it printed before serving."""
+    cmd = [sys.executable, "-m", "conceptact.cli.main", "annotate", str(root), "--web", "--port", "0", *extra]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ)
+    lines = []  # read line by line (select() would miss lines already in the pipe's Python buffer)
+    while not any(line.startswith(("listening", "warning")) for line in lines):
+        lines.append(proc.stdout.readline())
+        assert lines[-1], f"the annotator exited: {lines}"
+    return proc, lines
+
+
+def _get(url: str) -> int:
+    for _ in range(100):
+        try:
+            return urllib.request.urlopen(url, timeout=5).status
+        except urllib.error.HTTPError as err:
+            return err.code
+        except OSError:
+            time.sleep(0.05)
+    raise AssertionError(f"{url}: no answer")
+
+
+def test_cli_beyond_localhost_prints_a_token_url_and_refuses_requests_without_it(tmp_path):
+    root = make_dataset(tmp_path / "sort", lengths=(4, 4, 4))
+    proc, lines = _start_web(root, "--host", "0.0.0.0")
+    try:
+        url = next(line for line in lines if " at http://" in line).split(" at ")[1].split()[0]
+        port, token = url.split(":")[2].split("/")[0], url.split("?token=")[1]
+        assert len(token) >= 24
+        base = f"http://127.0.0.1:{port}/"
+        assert _get(base + "api/dataset") == 403
+        assert _get(base + f"api/dataset?token={token}") == 200
+    finally:
+        proc.kill()
+        proc.wait()
+    proc, lines = _start_web(root, "--host", "0.0.0.0", "--no-token")
+    try:
+        assert "without a token" in lines[-1]
+        url = next(line for line in lines if " at http://" in line).split(" at ")[1].split()[0]
+        assert "token" not in url and _get(f"http://127.0.0.1:{url.split(':')[2].split('/')[0]}/api/dataset") == 200
+    finally:
+        proc.kill()
+        proc.wait()

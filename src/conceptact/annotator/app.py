@@ -11,16 +11,20 @@ Routes (the JSON API is what the page uses and what the tests drive):
 * ``GET /videos/{id}``: a dataset mp4, with HTTP range requests so the browser seeks inside the file
   that many episodes share.
 
-Errors are JSON ``{"error": message}`` naming the episode, class or value.
+Errors are JSON ``{"error": message}`` naming the episode, class or value. A server listening beyond
+localhost requires a token on every request (:class:`TokenGate`).
 """
 
 from __future__ import annotations
 
+import hmac
+import secrets
 import socket
 from pathlib import Path
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
+from starlette.datastructures import MutableHeaders
 from starlette.middleware import Middleware
 from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.requests import Request
@@ -45,13 +49,47 @@ def _episode_number(request: Request) -> int | JSONResponse:
 
 
 LOCAL_HOSTS = ("127.0.0.1", "localhost")  # Starlette's host check cuts "[::1]:port" at the first colon
+TOKEN_COOKIE = "conceptact_token"
 
 
-def create_app(store: AnnotationStore, allowed_hosts: tuple[str, ...] | list[str] = LOCAL_HOSTS) -> Starlette:
+class TokenGate:
+    """Every request must carry the server's token: in the URL (``?token=``, first visit: it is then set as a
+    cookie, as Jupyter does) or in that cookie. Anything else gets 403, the page, API and videos alike.
+    """
+
+    def __init__(self, app, token: str):
+        self.app, self.token = app, token
+
+    def _valid(self, given: str | None) -> bool:
+        return given is not None and hmac.compare_digest(given.encode(), self.token.encode())
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        request = Request(scope)
+        if self._valid(request.query_params.get("token")):
+
+            async def send_with_cookie(message):
+                if message["type"] == "http.response.start":
+                    cookie = f"{TOKEN_COOKIE}={self.token}; Path=/; HttpOnly; SameSite=Strict"
+                    MutableHeaders(scope=message).append("set-cookie", cookie)
+                await send(message)
+
+            return await self.app(scope, receive, send_with_cookie)
+        if self._valid(request.cookies.get(TOKEN_COOKIE)):
+            return await self.app(scope, receive, send)
+        message = "this annotator needs its token: open the URL it printed (…/?token=…)"
+        await JSONResponse({"error": message}, status_code=403)(scope, receive, send)
+
+
+def create_app(
+    store: AnnotationStore, allowed_hosts: tuple[str, ...] | list[str] = LOCAL_HOSTS, token: str | None = None
+) -> Starlette:
     """The app serving ``store``'s dataset (one dataset per server).
 
     ``allowed_hosts``: the ``Host`` headers answered (others get 400), so a web page elsewhere cannot reach
     the annotator through DNS rebinding; ``["*"]`` when the user chose to listen beyond localhost.
+    ``token``: required of every request (:class:`TokenGate`); None: none (localhost, or ``--no-token``).
     """
 
     def page(request: Request) -> Response:
@@ -103,8 +141,11 @@ def create_app(store: AnnotationStore, allowed_hosts: tuple[str, ...] | list[str
             return _error(404, f"{path}: video file not found")
         return FileResponse(path, media_type="video/mp4")
 
+    middleware = [Middleware(TrustedHostMiddleware, allowed_hosts=list(allowed_hosts))]
+    if token is not None:
+        middleware.append(Middleware(TokenGate, token=token))
     return Starlette(
-        middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=list(allowed_hosts))],
+        middleware=middleware,
         routes=[
             Route("/", page),
             Route("/api/dataset", dataset),
@@ -130,18 +171,23 @@ def bind(host: str, port: int) -> socket.socket:
     return sock
 
 
-def url_of(sock: socket.socket) -> str:
+def url_of(sock: socket.socket, token: str | None = None) -> str:
     host, port = sock.getsockname()[:2]
     host = f"[{host}]" if ":" in host else host
-    return f"http://{host}:{port}/"
+    return f"http://{host}:{port}/" + (f"?token={token}" if token else "")
 
 
-def make_server(store: AnnotationStore, host: str = "127.0.0.1", log_level: str = "warning"):
+def new_token() -> str:
+    return secrets.token_urlsafe(24)
+
+
+def make_server(store: AnnotationStore, host: str = "127.0.0.1", log_level: str = "warning", token: str | None = None):
     """A uvicorn server for the app; run it with ``server.run(sockets=[bind(host, port)])``."""
     import uvicorn
 
     hosts = LOCAL_HOSTS if host in LOCAL_HOSTS else ["*"]
-    return uvicorn.Server(uvicorn.Config(create_app(store, hosts), log_level=log_level, access_log=False))
+    app = create_app(store, hosts, token=token)
+    return uvicorn.Server(uvicorn.Config(app, log_level=log_level, access_log=False))
 
 
 __all__ = ["create_app", "bind", "url_of", "make_server"]

@@ -55,6 +55,13 @@ def register(subparsers) -> None:
     web.add_argument("--host", default="127.0.0.1", help="address to listen on (default: this machine only)")
     web.add_argument("--port", type=_port, default=8765, help="port to listen on (0: any free port)")
     web.add_argument("--open", action="store_true", help="open the page in the default browser")
+    token = web.add_mutually_exclusive_group()
+    token.add_argument(
+        "--token", default=None, help="the token every request needs (default beyond localhost: a random one)"
+    )
+    token.add_argument(
+        "--no-token", action="store_true", help="beyond localhost, serve without a token (anyone who can reach it)"
+    )
     p.add_argument("--schema", type=Path, help='JSON schema: {"color": ["red", ...], ...} or a concepts.json')
     p.add_argument(
         "--class",
@@ -144,7 +151,7 @@ def _read_line() -> str | None:
 
 
 def _serve(ds: LeRobotDataset, args, ann: ConceptAnnotations | None) -> int:
-    from conceptact.annotator.app import bind, make_server, url_of
+    from conceptact.annotator.app import bind, make_server, new_token, url_of
     from conceptact.annotator.store import AnnotationStore
 
     if args.template:
@@ -168,7 +175,11 @@ def _serve(ds: LeRobotDataset, args, ann: ConceptAnnotations | None) -> int:
     except BaseException:
         sock.close()
         raise
-    url = url_of(sock)
+    if args.token is not None and not args.token.strip():
+        raise CLIError("--token: expected a non-empty token")
+    local = args.host in ("127.0.0.1", "localhost", "::1")
+    token = args.token if args.token is not None else (None if local or args.no_token else new_token())
+    url = url_of(sock, token)
     cov = ann.coverage(ds.num_episodes)
     print(
         f"annotating {ds.root} ({ds.num_episodes} episodes: {cov['complete']} complete, {cov['partial']} partial, "
@@ -177,14 +188,22 @@ def _serve(ds: LeRobotDataset, args, ann: ConceptAnnotations | None) -> int:
     )
     if args.template:
         print(f"template: suggestions for {len(store.suggestions)} of {ds.num_episodes} episodes", flush=True)
-    if args.host not in ("127.0.0.1", "localhost", "::1"):
-        print(f"warning: listening on {args.host}: anyone who can reach it can edit the annotations", flush=True)
+    if not local and token is None:
+        print(
+            f"warning: listening on {args.host} without a token: anyone who can reach it can edit the annotations",
+            flush=True,
+        )
+    elif not local:
+        print(
+            f"listening on {args.host}: requests need the token in this URL (set as a cookie on first visit)",
+            flush=True,
+        )
     if args.open:
         import webbrowser
 
         webbrowser.open(url)
     try:
-        make_server(store, host=args.host).run(sockets=[sock])
+        make_server(store, host=args.host, token=token).run(sockets=[sock])
     except KeyboardInterrupt:  # uvicorn shuts down gracefully on Ctrl-C, then re-raises it
         pass
     final = ConceptAnnotations.load(ds.root, num_episodes=ds.num_episodes)
