@@ -5,7 +5,8 @@
 Writes a synthetic dataset (2 cameras, 4 concept classes, every episode annotated, so meta/concepts.json
 is as large as a finished 300-episode annotation), then times each request through the real app (Starlette's
 test client, the same routes and store the browser uses): GET /api/dataset, GET /api/episodes/N, and
-PUT /api/episodes/N (re-read, digest, validate, backup, atomic write) with the version each reply returns.
+PUT /api/episodes/N (re-read, compare the episode's version, validate, backup, atomic write) with the version
+each reply returns for its episode. `bench_annotator_load.py` measures many annotators at once.
 """
 
 from __future__ import annotations
@@ -73,14 +74,14 @@ def main() -> None:
     store = AnnotationStore.open(root, None)
     open_ms = (time.perf_counter() - t) * 1e3
     client = TestClient(create_app(store))
-    state = {"version": client.get("/api/dataset").json()["version"]}
+    versions = {e["index"]: e["version"] for e in client.get("/api/dataset").json()["episodes"]}
 
     def pick(i: int) -> None:
-        cls = SCHEMA.classes[i % len(SCHEMA.classes)]
-        body = {"values": {cls.name: cls.values[i % len(cls.values)]}, "version": state["version"]}
-        reply = client.put(f"/api/episodes/{i % args.episodes}", json=body)
+        cls, ep = SCHEMA.classes[i % len(SCHEMA.classes)], i % args.episodes
+        body = {"values": {cls.name: cls.values[i % len(cls.values)]}, "version": versions[ep]}
+        reply = client.put(f"/api/episodes/{ep}", json=body)
         assert reply.status_code == 200, reply.text
-        state["version"] = reply.json()["version"]
+        versions[ep] = reply.json()["version"]
 
     rows = [
         ("GET /api/dataset", timed(lambda i: client.get("/api/dataset"), 30)),
