@@ -319,3 +319,16 @@ def test_per_object_results_pool_cells_and_skip_files_without_a_table(tmp_path):
     assert "no per-object table" in skipped[cell_id("sorting", "act", 1.0, 1)]
     md = (root / "report" / "report.md").read_text()
     assert "| sorting | conceptact | red cube | 10 | 80% | 50% | A: 5, B: 3, None: 2 |" in md
+
+
+def test_a_method_run_on_one_task_only_is_compared_where_it_ran(tmp_path):
+    """cpu-paper's λ = 0.2 ConceptACT runs on sorting only: its pairs have a Task 1 figure and no Task 2 one."""
+    rank = {m: i for i, (m, _) in enumerate(PAPER_METHODS)}
+    score = lambda task, method, fraction, seed, step: 0.9 - 0.1 * rank[method] + 0.01 * seed  # noqa: E731
+    make_sweep(tmp_path, score, tasks=("ordering",), methods=PAPER_METHODS[:1] + PAPER_METHODS[2:], seeds=(0, 1))
+    make_sweep(tmp_path, score, tasks=("sorting",), methods=PAPER_METHODS, seeds=(0, 1), config=False)
+    report = write_report(tmp_path, reps=100)
+    poi = report["probability_of_improvement"]
+    assert "conceptact-lam0.2 > act" in poi["sorting"] and "conceptact-lam0.2 > act" not in poi["ordering"]
+    assert poi["sorting"]["conceptact-lam0.2 > act"]["point"] == 1.0
+    assert "conceptact > act" in poi["ordering"] and "conceptact-lam0.2" not in report["optimality_gap"]["ordering"]

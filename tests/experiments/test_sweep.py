@@ -181,15 +181,34 @@ def test_sweep_file_errors_name_the_key(sorting_data, changes, message):
 
 
 def test_shipped_sweeps():
-    assert shipped_sweeps() == ["cpu", "paper", "tiny"]
+    assert shipped_sweeps() == ["cpu", "cpu-paper", "paper", "tiny"]
     paper = load_sweep("paper")
     assert paper.fractions == PAPER_FRACTIONS and paper.seeds == PAPER_SEEDS and paper.preset == "paper"
     assert paper.tasks == ("sorting", "ordering") and len(paper.cells()) == 2 * 5 * 5 * 10
     generic = next(m for m in paper.methods if m.name == "lav-act-generic")
     assert generic.policy == "lav-act" and generic.overrides == {"description_mode": "generic"}
     assert len(load_sweep("tiny").cells()) == 12 and load_sweep("cpu").preset == "cpu"
-    with pytest.raises(FileNotFoundError, match="not a shipped sweep \\(cpu, paper, tiny\\)"):
+    with pytest.raises(FileNotFoundError, match="not a shipped sweep \\(cpu, cpu-paper, paper, tiny\\)"):
         load_sweep("huge")
+
+
+def test_the_cpu_paper_sweep_has_the_five_methods_on_both_tasks_and_the_lambda_variant_on_sorting():
+    study = load_sweep("cpu-paper")
+    assert study.tasks == ("sorting", "ordering") and study.eval.rule == "prose"
+    cells = study.cells()
+    per_task = {t: {c.method.name for c in cells if c.task == t} for t in study.tasks}
+    five = {"conceptact", "conceptact-heads", "lav-act-specific", "lav-act-generic", "act"}
+    assert per_task == {"sorting": five | {"conceptact-lam0.2"}, "ordering": five}
+    variant = next(m for m in study.methods if m.name == "conceptact-lam0.2")
+    assert variant.policy == "conceptact" and variant.overrides == {"concept_weight": 0.2}
+    assert len(study.seeds) >= 4 and study.fractions == (0.5, 1.0)
+    assert len(cells) == (6 + 5) * 2 * len(study.seeds)
+    assert study.task_settings("ordering")["steps"] > study.task_settings("sorting")["steps"] == 5000
+    # a restricted method round-trips through sweep.json; an unrestricted one is written as before
+    again = SweepConfig.from_dict(json.loads(json.dumps(study.to_dict())))
+    assert again.cells() == cells and "tasks" not in study.to_dict()["methods"][0]
+    with pytest.raises(ValueError, match="not all among"):
+        SweepConfig(tasks=("sorting",), methods=[{"name": "x", "policy": "act", "tasks": ["ordering"]}])
 
 
 def test_two_local_workers(tmp_path, sorting_data):

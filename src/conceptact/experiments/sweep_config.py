@@ -5,7 +5,9 @@
     name = "tiny"
     tasks = ["sorting"]                          # sorting | ordering
     methods = ["act", "conceptact",              # a policy type, or a named variant of one:
-               {name = "lav-act-generic", policy = "lav-act", overrides = {description_mode = "generic"}}]
+               {name = "lav-act-generic", policy = "lav-act", overrides = {description_mode = "generic"}},
+               {name = "conceptact-lam0.2", policy = "conceptact", overrides = {concept_weight = 0.2},
+                tasks = ["sorting"]}]                # optional: the tasks a method runs on (default: all)
     fractions = [0.5, 1.0]                       # default: the paper's 0.33, 0.5, 0.66, 0.83, 1.0
     seeds = [42, 123]                            # default: the paper's 42, 123, 456, 100–106
     preset = "cpu"                               # paper | cpu
@@ -61,6 +63,7 @@ class MethodSpec:
     name: str  # the label in results and reports
     policy: Method  # the policy type it trains
     overrides: dict[str, Any] = field(default_factory=dict, hash=False)  # policy overrides for this method only
+    tasks: tuple[TaskName, ...] | None = field(default=None, hash=False)  # the tasks it runs on; None: every one
 
     @classmethod
     def parse(cls, item: Any, where: str) -> MethodSpec:
@@ -71,7 +74,23 @@ class MethodSpec:
         check_fields(where, item, cls, "key")
         policy = item.get("policy", item["name"])
         check_choice(f"{where}.policy", policy, Method)
-        return cls(str(item["name"]), policy, dict(item.get("overrides", {})))
+        tasks = item.get("tasks")
+        if tasks is not None:
+            if isinstance(tasks, str) or not tasks:
+                raise ValueError(f"{where}.tasks: expected a non-empty list of tasks, got {tasks!r}")
+            for i, task in enumerate(tasks):
+                check_choice(f"{where}.tasks[{i}]", task, TaskName)
+            tasks = tuple(tasks)
+        return cls(str(item["name"]), policy, dict(item.get("overrides", {})), tasks)
+
+    def runs_on(self, task: str) -> bool:
+        return self.tasks is None or task in self.tasks
+
+    def to_dict(self) -> dict[str, Any]:
+        out = dataclasses.asdict(self)
+        if self.tasks is None:  # as sweep.json files written before the field existed hold it
+            del out["tasks"]
+        return out
 
 
 @dataclass
@@ -137,6 +156,9 @@ class SweepConfig:
         if self.steps < 1 or self.eval_every < 1 or self.batch_size < 1:
             raise ValueError("sweep: steps, eval_every and batch_size must be ≥ 1")
         _check_per_task(self.per_task)
+        for m in self.methods:
+            if m.tasks is not None and not set(m.tasks) <= set(self.tasks):
+                raise ValueError(f"sweep method {m.name!r}: tasks {list(m.tasks)} not all among {list(self.tasks)}")
         reserved = {"datasets", "method", "preset", "steps", "seed", "data_fraction", "out", "policy", "eval"}
         for where, train in (
             ("[train]", self.train),
@@ -167,12 +189,13 @@ class SweepConfig:
             for task in self.tasks
             for fraction in sorted(self.fractions, reverse=True)
             for method in self.methods
+            if method.runs_on(task)
             for seed in self.seeds
         ]
 
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
-        out["methods"] = [dataclasses.asdict(m) for m in self.methods]
+        out["methods"] = [m.to_dict() for m in self.methods]
         return out
 
     @classmethod
