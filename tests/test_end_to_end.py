@@ -177,3 +177,11 @@ def test_ordering_demo_at_a_toy_size(tmp_path):
         assert "ordering" in result["concept_accuracy"] or method == "act"
     table = format_table(summary)
     assert "b0%" in table or "b100%" in table
+
+
+def test_each_task_has_its_demo_steps_and_an_explicit_count_wins():
+    from conceptact.experiments.demo import DEMO_STEPS, DemoConfig
+
+    assert DemoConfig().steps == DEMO_STEPS["sorting"] == 5000
+    assert DemoConfig(task="ordering").steps == DEMO_STEPS["ordering"] > 5000
+    assert DemoConfig(task="ordering", steps=7).steps == 7

@@ -27,6 +27,11 @@ from conceptact.choices import Rule, TaskName, check_choice
 from conceptact.evaluation.config import EvalConfig
 from conceptact.workers import map_in_processes, worker_count
 
+# Training steps per method, per task (docs/learning.md). Sorting: 5000 (≈ 15–17 min with the methods side by
+# side). Ordering: three pick-and-places per episode and ≈ 4× the frames; 5000 steps (0.8 passes) left
+# ConceptACT at 1.40 / 6 held out, 12 000 (≈ 2 passes, ≈ 43 min) brought it to 3.67 held out, 4.78 trained on.
+DEMO_STEPS = {"sorting": 5000, "ordering": 12000}
+
 
 @dataclass
 class DemoConfig:
@@ -36,7 +41,7 @@ class DemoConfig:
     # rule whose held-out objects the training data can answer: sim/sorting.py). Saved resolved.
     rule: Rule | None = None
     episodes_per_config: int = 2  # 40 training configurations × 2 = 80 demonstrations
-    steps: int = 5000  # per method, the methods side by side: ≈ 15–17 min (docs/learning.md, README)
+    steps: int | None = None  # per method, the methods side by side; None: the task's DEMO_STEPS (saved resolved)
     batch_size: int = 8
     # Train on every demonstration: the held-out *configurations* measure generalisation. A random 20 %
     # validation split left 3 of the 40 configurations out of training entirely (docs/learning.md: ACT's
@@ -60,6 +65,8 @@ class DemoConfig:
         from conceptact.sim.tasks import get_task
 
         self.rule = get_task(self.task, self.rule).rule
+        if self.steps is None:
+            self.steps = DEMO_STEPS[self.task]
         if self.eval.rule is not None and get_task(self.task, self.eval.rule).rule != self.rule:
             raise ValueError(
                 f"DemoConfig.eval.rule={self.eval.rule!r} differs from DemoConfig.rule={self.rule!r}: the demo "
