@@ -102,6 +102,7 @@ def parse() -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--eval-episodes", type=int, default=10, help="held-out episodes per periodic evaluation")
     p.add_argument("--final-episodes", type=int, default=20, help="held-out and training episodes at the end")
     p.add_argument("--temporal-ensemble", type=float, default=None, help="evaluate with ensembling (m)")
+    p.add_argument("--max-steps", type=int, default=None, help="shorter evaluation episodes (toy runs, tests)")
     p.add_argument("--label", required=True)
     p.add_argument("--out", type=Path, default=Path("outputs/learning"))
     p.add_argument("--seed", type=int, default=0)
@@ -138,7 +139,9 @@ def final_evaluation(policy, args) -> tuple:
     """The run's final weights on ``--final-episodes`` held-out episodes and as many training-configuration
     episodes (spread over the split), on fixed seeds so every run and lever sees the same initial states.
     """
-    final = EvalConfig(task=args.task, episodes=args.final_episodes, temporal_ensemble=args.temporal_ensemble)
+    final = EvalConfig(
+        task=args.task, episodes=args.final_episodes, temporal_ensemble=args.temporal_ensemble, max_steps=args.max_steps
+    )
     held = evaluate_policy(policy, final.replace(seed=1000), progress=False)
     spread = get_task(args.task).spread_configurations("train", args.final_episodes)
     seen = evaluate_policy(
@@ -164,7 +167,7 @@ def train_run(args, overrides: list[str], run_root: Path) -> tuple[float, int, f
     )
     cfg = base_config(args, overrides, run_root / "run", steps)
     cfg.eval_every, cfg.val_every = eval_every, eval_every
-    cfg.eval = EvalConfig(task=args.task, episodes=args.eval_episodes)
+    cfg.eval = EvalConfig(task=args.task, episodes=args.eval_episodes, max_steps=args.max_steps)
     cfg.save_every = steps
     tic = time.perf_counter()
     train(cfg)
