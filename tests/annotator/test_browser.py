@@ -189,12 +189,13 @@ def test_a_v21_dataset_plays_one_file_per_episode(tmp_path, page):
 
 def test_a_browser_that_stops_answering_is_killed_not_waited_for():
     """The watchdog: a page stuck in a loop costs its timeout and leaves no Chromium behind."""
-    with pytest.raises(BrowserHung, match="still busy after 3 s"):
-        with chromium(timeout_s=3) as browser:
+    groups = []
+    with pytest.raises(BrowserHung, match="still busy after 8 s"):
+        with chromium(timeout_s=8) as browser:  # ample for Chromium to start on a slow machine
+            groups.append(browser.process_group)
             page = open_page(browser, [])
-            group = browser.process_group
             page.evaluate("() => { while (true) {} }")  # Playwright has no timeout for this
-    assert _alive_in_group(group) == []
+    assert len(groups) == 1 and _alive_in_group(groups[0]) == []
 
 
 def _alive_in_group(group: int) -> list[int]:
