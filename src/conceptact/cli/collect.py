@@ -29,7 +29,7 @@ def register(subparsers) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="processes running the demonstrator (default: one per core from 8 episodes on); same dataset",
+        help="processes running the demonstrator (default: one per core from 8 episodes on); same demonstrations",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

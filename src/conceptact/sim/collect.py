@@ -143,7 +143,8 @@ def collect_demonstrations(
     """Record ``episodes_per_config`` demonstrations of every selected configuration into a new dataset.
 
     ``workers`` processes run the demonstrator (None: :func:`collection_workers`); this one encodes and writes
-    the episodes in order, so the dataset does not depend on the number of workers.
+    the episodes in order, so the demonstrations (states, actions, concepts) do not depend on the number of
+    workers; the videos agree but for rendering and encoding rounding at a few edge pixels.
     """
     from tqdm import tqdm
 
