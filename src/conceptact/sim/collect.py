@@ -70,8 +70,8 @@ def attempt_seeds(seed: int, job: int, jobs: int, attempt: int) -> tuple[list[in
     """(demonstrator rng seed, env reset seed) of ``attempt`` (0: the first) at job ``job`` of ``jobs``.
 
     A job's first attempt is stream ``job``; its retries take streams past every first attempt. The streams
-    depend only on the job, never on which worker ran it or on other jobs' retries, so a dataset is the same
-    collected by one process or several.
+    depend only on the job, never on which worker ran it or on other jobs' retries, so the demonstrations are
+    the same collected by one process or several.
     """
     stream = job if attempt == 0 else jobs + job * MAX_ATTEMPTS + attempt
     return [seed, stream], seed * 1_000_003 + stream
