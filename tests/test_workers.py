@@ -6,6 +6,7 @@ import pytest
 
 from conceptact.threads import PROCESSES_VAR, available_cores
 from conceptact.workers import map_in_processes, worker_count
+from tests.processes import HAS_PROC, alive
 
 
 def _report(x: int) -> tuple[int, int, str | None, int]:
@@ -63,3 +64,48 @@ def test_a_failure_stops_the_other_jobs_at_once():
     with pytest.raises(RuntimeError, match="job 1 crashed"):
         map_in_processes(_slow_or_fail, [0, 1], workers=2, poll_s=0.1)
     assert time.perf_counter() - start < 120  # not the 300 s the other job would have taken
+
+
+def _write_pid_and_wait(path: str) -> None:
+    import time
+    from pathlib import Path
+
+    Path(path).write_text(str(os.getpid()))
+    time.sleep(300)
+
+
+_PARENT = """
+import sys
+from conceptact.workers import map_in_processes
+from tests.test_workers import _write_pid_and_wait
+map_in_processes(_write_pid_and_wait, [sys.argv[1] + ".0", sys.argv[1] + ".1"], workers=2, poll_s=0.1)
+"""
+
+
+@pytest.mark.skipif(not HAS_PROC, reason="reads process states from /proc")
+def test_workers_stop_with_a_parent_that_is_killed(tmp_path):
+    """No orphan goes on working (a training worker would write into a run that a resumed sweep writes)."""
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    base = tmp_path / "worker"
+    parent = subprocess.Popen([sys.executable, "-c", _PARENT, str(base)], cwd=Path(__file__).resolve().parents[1])
+    try:
+        deadline = time.monotonic() + 120
+        files = [Path(f"{base}.{i}") for i in range(2)]
+        while not all(f.exists() and f.read_text() for f in files):
+            assert parent.poll() is None, "the parent ended before its workers started"
+            assert time.monotonic() < deadline, "the workers never started"
+            time.sleep(0.1)
+        pids = [int(f.read_text()) for f in files]
+        assert all(alive(pid) for pid in pids)
+        parent.kill()  # SIGKILL: the parent gets no chance to stop them
+        parent.wait(timeout=60)
+        deadline = time.monotonic() + 20
+        while any(alive(pid) for pid in pids) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert [pid for pid in pids if alive(pid)] == []
+    finally:
+        parent.kill()

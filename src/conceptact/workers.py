@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from multiprocessing.pool import Pool
 from typing import TypeVar
 
 from conceptact.threads import PROCESSES_VAR, available_cores
@@ -47,26 +49,61 @@ def map_in_processes(
     """
     if workers <= 1:
         return [fn(x) for x in items]
+    with process_pool(workers, maxtasksperchild=1) as pool:
+        jobs = [pool.apply_async(fn, (x,)) for x in items]
+        while True:
+            failed = next((j for j in jobs if j.ready() and not j.successful()), None)
+            if failed is not None:
+                failed.get()  # re-raises the job's own exception; leaving the block stops the rest
+            running = [j for j in jobs if not j.ready()]
+            if not running:
+                break
+            running[0].wait(poll_s)
+            if on_wait is not None:
+                on_wait()
+        results = [j.get() for j in jobs]
+    return results
+
+
+@contextmanager
+def process_pool(workers: int, maxtasksperchild: int | None = None) -> Iterator[Pool]:
+    """A pool of ``workers`` spawned processes told that they share the cores, stopped when the block ends.
+
+    Its workers never outlive this process: leaving the block (normally, by an exception, or by SIGTERM,
+    which ``conceptact``'s command turns into an exception) terminates them, and a worker whose parent dies
+    without that chance (SIGKILL, the end of a session) stops itself (`_die_with_parent`). An orphaned
+    training worker would otherwise go on writing into a run that a resumed sweep is writing too.
+    """
     with children_share_cores(workers):
-        pool = spawn_context().Pool(workers, maxtasksperchild=1)
+        pool = spawn_context().Pool(
+            workers, initializer=_die_with_parent, initargs=(os.getpid(),), maxtasksperchild=maxtasksperchild
+        )
         try:
-            jobs = [pool.apply_async(fn, (x,)) for x in items]
-            while True:
-                failed = next((j for j in jobs if j.ready() and not j.successful()), None)
-                if failed is not None:
-                    failed.get()  # re-raises the job's own exception; `finally` stops the rest
-                running = [j for j in jobs if not j.ready()]
-                if not running:
-                    break
-                running[0].wait(poll_s)
-                if on_wait is not None:
-                    on_wait()
-            results = [j.get() for j in jobs]
+            yield pool
             pool.close()
         finally:
             pool.terminate()
             pool.join()
-    return results
+
+
+def _die_with_parent(parent: int) -> None:
+    """Run in each worker as it starts: a thread that ends the worker once its parent process is gone.
+
+    Not ``prctl(PR_SET_PDEATHSIG)``: that signal follows the parent *thread* that started the worker, and
+    a pool starts its replacement workers from a thread that ends at ``close()``, killing an idle worker
+    that holds the pool's queue lock and deadlocking the pool's shutdown.
+    """
+    if os.getppid() != parent:  # gone before this worker started
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), name="watch-parent", daemon=True).start()
+
+
+def _watch_parent(parent: int, poll_s: float = 0.5) -> None:
+    import time
+
+    while os.getppid() == parent:  # an orphan is re-parented (to init or a subreaper)
+        time.sleep(poll_s)
+    os._exit(1)
 
 
 def spawn_context() -> multiprocessing.context.BaseContext:

@@ -182,6 +182,9 @@ def test_sweep_file_errors_name_the_key(sorting_data, changes, message):
 
 def test_shipped_sweeps():
     assert shipped_sweeps() == ["cpu", "cpu-paper", "paper", "tiny"]
+    from conceptact.cli.sweep import SHIPPED
+
+    assert sorted(SHIPPED) == shipped_sweeps()  # what `conceptact sweep --help` lists
     paper = load_sweep("paper")
     assert paper.fractions == PAPER_FRACTIONS and paper.seeds == PAPER_SEEDS and paper.preset == "paper"
     assert paper.tasks == ("sorting", "ordering") and len(paper.cells()) == 2 * 5 * 5 * 10

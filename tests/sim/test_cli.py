@@ -7,6 +7,7 @@ import pytest
 
 from conceptact.cli.main import main
 from conceptact.constants import ACTION, OBS_STATE
+from tests.processes import HAS_PROC, alive, children, command_line
 
 
 def test_tasks_show_json(capsys):
@@ -109,3 +110,32 @@ def test_every_attempt_of_every_job_draws_its_own_streams():
     assert len({tuple(rng) for rng, _ in seen}) == len({reset for _, reset in seen}) == jobs * MAX_ATTEMPTS
     # a job's first attempt does not depend on how many jobs there are (datasets extend, they do not reshuffle)
     assert attempt_seeds(3, 2, 5, 0) == attempt_seeds(3, 2, 50, 0) == ([3, 2], 3 * 1_000_003 + 2)
+
+
+@pytest.mark.skipif(not HAS_PROC, reason="reads process states from /proc")
+def test_a_terminated_collection_stops_its_workers_and_leaves_nothing_half_written(tmp_path):
+    """SIGTERM (a scheduler, a session ending) runs the same clean-up as an error: no orphan, no staging."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "data"
+    cmd = [sys.executable, "-m", "conceptact.cli.main", "collect", "--task", "sorting", "--split", "eval"]
+    cmd += ["--episodes-per-config", "20", "--image-size", "48", "64", "--out", str(out), "--workers", "2"]
+    proc = subprocess.Popen([*cmd, "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 180
+        while len(workers := [c for c in children(proc.pid) if "spawn_main" in command_line(c)]) < 2:
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "the collection workers never started"
+            time.sleep(0.2)
+        time.sleep(2)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=60) == 128 + signal.SIGTERM
+        assert [w for w in workers if alive(w)] == []
+        assert not out.exists()
+        assert list(tmp_path.iterdir()) == []  # the writer's staging folder went with it
+    finally:
+        proc.kill()
+

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 
 # Verb modules, in the order `conceptact --help` lists them: the workflow (record, annotate, train, evaluate,
 # study, report), then the tools around it. Each defines register(subparsers), which adds its parser and sets
@@ -62,18 +64,32 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
+class Terminated(SystemExit):
+    """SIGTERM (`kill`, a session or job scheduler ending): raised in the main thread so that `finally`
+    blocks run: worker processes are stopped and half-written files cleaned up as on Ctrl-C."""
+
+
+def _stop(signum, frame) -> None:
+    raise Terminated(128 + signum)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     if extra and not getattr(args, "accepts_overrides", False):
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     args.overrides = extra
+    main_thread = threading.current_thread() is threading.main_thread()
+    before = signal.signal(signal.SIGTERM, _stop) if main_thread else None
     try:
         return int(args.func(args) or 0)
     except (CLIError, FileNotFoundError, FileExistsError, ValueError, KeyError) as err:
         msg = err.args[0] if isinstance(err, KeyError) and err.args else err
         print(f"conceptact {args.command}: error: {msg}", file=sys.stderr)
         return 2
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if before is None else before)
 
 
 if __name__ == "__main__":  # re-import so CLIError is the class verb modules raise, not __main__'s copy

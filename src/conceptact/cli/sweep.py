@@ -1,16 +1,21 @@
 """``conceptact sweep FILE|NAME --out DIR``: run a study (every task × method × fraction × seed cell).
 
 ``NAME`` is a shipped sweep: ``tiny`` (minutes on a laptop CPU; the tests run it), ``cpu`` (a few hours on
-2 cores: a small but real answer), ``paper`` (the full study, GPU scale). Rerun the same command to continue
+2 cores: a small but real answer, ConceptACT against ACT on sorting), ``cpu-paper`` (the paper's comparison,
+both tasks and five methods, at this scale: ≈ 25 h on 2 cores), ``paper`` (the full study, GPU scale). Rerun the same command to continue
 an interrupted sweep; then ``conceptact report DIR``.
 """
 
 from __future__ import annotations
 
+# Listed here, not read from the package (that import costs seconds on every `conceptact --help`); a test
+# checks the list against the shipped files.
+SHIPPED = ("tiny", "cpu", "cpu-paper", "paper")
+
 
 def register(sub) -> None:
     p = sub.add_parser("sweep", help="run a study: every cell of a sweep file", description=__doc__.splitlines()[0])
-    p.add_argument("sweep", metavar="FILE|NAME", help="a sweep TOML file, or a shipped sweep: tiny, cpu, paper")
+    p.add_argument("sweep", metavar="FILE|NAME", help=f"a sweep TOML file, or a shipped sweep: {', '.join(SHIPPED)}")
     p.add_argument("--out", required=True, metavar="DIR", help="sweep directory (rerun with it to continue)")
     p.add_argument("--executor", choices=("local", "ray"), default="local")
     p.add_argument(

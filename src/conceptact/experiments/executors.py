@@ -15,7 +15,7 @@ import dataclasses
 from collections.abc import Callable, Sequence
 
 from conceptact.experiments.sweep_cell import CellJob, CellOutcome, run_cell
-from conceptact.workers import children_share_cores, spawn_context
+from conceptact.workers import process_pool
 
 OnDone = Callable[[CellOutcome], None]
 
@@ -34,15 +34,9 @@ class LocalExecutor:
             for job in jobs:
                 on_done(run_cell(job))
             return
-        with children_share_cores(self.workers):
-            pool = spawn_context().Pool(min(self.workers, len(jobs)), maxtasksperchild=1)
-            try:
-                for outcome in pool.imap_unordered(run_cell, jobs):
-                    on_done(outcome)
-                pool.close()
-            finally:
-                pool.terminate()
-                pool.join()
+        with process_pool(min(self.workers, len(jobs)), maxtasksperchild=1) as pool:
+            for outcome in pool.imap_unordered(run_cell, jobs):
+                on_done(outcome)
 
 
 class RayExecutor:

@@ -271,7 +271,7 @@ def shipped_sweeps() -> list[str]:
 
 
 def load_sweep(spec: str | Path) -> SweepConfig:
-    """A sweep from a TOML file, or a shipped sweep by name (``tiny``, ``cpu``, ``paper``)."""
+    """A sweep from a TOML file, or a shipped sweep by name (``shipped_sweeps()``)."""
     path = Path(spec)
     if path.is_file():
         text, where = path.read_text(), str(path)

@@ -10,6 +10,8 @@ successful demonstrations; the summary says how many were retried.
 
 from __future__ import annotations
 
+import contextlib
+
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -180,7 +182,9 @@ def collect_demonstrations(
             demo = ScriptedDemonstrator(env)
             episodes = (record_job(env, demo, c, seed, j, len(jobs)) for j, c in enumerate(jobs))
         retries, frames = 0, 0
-        with writer:  # finalizes on success; on any error (or Ctrl-C) discards the partial dataset
+        # The writer finalizes on success and on any error (Ctrl-C, SIGTERM) discards the partial dataset;
+        # closing the episodes stops the workers at once, not whenever the generator is collected.
+        with writer, contextlib.closing(episodes):
             bar = tqdm(
                 zip(jobs, episodes), total=len(jobs), desc=f"collect {task}/{split}", unit="ep", disable=not progress
             )
@@ -202,24 +206,18 @@ def _in_workers(fn, args: list, workers: int):
     """
     from collections import deque
 
-    from conceptact.workers import children_share_cores, spawn_context
+    from conceptact.workers import process_pool
 
-    with children_share_cores(workers):
-        pool = spawn_context().Pool(workers)
-        try:
-            pending: deque = deque()
-            todo = iter(args)
+    with process_pool(workers) as pool:
+        pending: deque = deque()
+        todo = iter(args)
+        for a in todo:
+            pending.append(pool.apply_async(fn, (a,)))
+            if len(pending) >= 2 * workers:
+                break
+        while pending:
+            result = pending.popleft().get()  # re-raises a worker's exception; leaving the block stops the rest
             for a in todo:
                 pending.append(pool.apply_async(fn, (a,)))
-                if len(pending) >= 2 * workers:
-                    break
-            while pending:
-                result = pending.popleft().get()  # re-raises a worker's exception; `finally` stops the rest
-                for a in todo:
-                    pending.append(pool.apply_async(fn, (a,)))
-                    break
-                yield result
-            pool.close()
-        finally:
-            pool.terminate()
-            pool.join()
+                break
+            yield result
