@@ -214,6 +214,21 @@ def test_the_cpu_paper_sweep_has_the_five_methods_on_both_tasks_and_the_lambda_v
         SweepConfig(tasks=("sorting",), methods=[{"name": "x", "policy": "act", "tasks": ["ordering"]}])
 
 
+def test_part_of_the_grid_now_the_rest_later(tmp_path, sorting_data):
+    sweep, out = micro(sorting_data, seeds=[1, 2]), tmp_path / "sweep"
+    with pytest.raises(ValueError, match=r"--methods lav: not in sweep 'micro' \(it has: act, conceptact\)"):
+        run_sweep(sweep, out, LocalExecutor(1), progress=False, methods=["act", "lav"])
+    with pytest.raises(ValueError, match=r"--tasks ordering: not in sweep 'micro' \(it has: sorting\)"):
+        run_sweep(sweep, out, LocalExecutor(1), progress=False, tasks=["ordering"])
+    assert not out.exists()  # refused before anything was written
+    part = run_sweep(sweep, out, LocalExecutor(1), progress=False, methods=["conceptact"])
+    assert (part.cells, part.finished, part.skipped, part.left) == (4, 2, 0, 2)
+    assert ResultsTable(out).cells(OK) == {"sorting/conceptact/f1.00/s1", "sorting/conceptact/f1.00/s2"}
+    rest = run_sweep(sweep, out, LocalExecutor(1), progress=False)
+    assert (rest.finished, rest.skipped, rest.left) == (2, 2, 0)
+    assert len(ResultsTable(out).cells(OK)) == 4
+
+
 def test_two_local_workers(tmp_path, sorting_data):
     summary = run_sweep(micro(sorting_data, seeds=[1, 2]), tmp_path / "sweep", LocalExecutor(2), progress=False)
     assert summary.finished == 4 and not summary.failed

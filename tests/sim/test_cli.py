@@ -138,4 +138,3 @@ def test_a_terminated_collection_stops_its_workers_and_leaves_nothing_half_writt
         assert list(tmp_path.iterdir()) == []  # the writer's staging folder went with it
     finally:
         proc.kill()
-

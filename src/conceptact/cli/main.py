@@ -66,7 +66,8 @@ def _version() -> str:
 
 class Terminated(SystemExit):
     """SIGTERM (`kill`, a session or job scheduler ending): raised in the main thread so that `finally`
-    blocks run: worker processes are stopped and half-written files cleaned up as on Ctrl-C."""
+    blocks run: worker processes are stopped and half-written files cleaned up as on Ctrl-C.
+    """
 
 
 def _stop(signum, frame) -> None:

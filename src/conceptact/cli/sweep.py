@@ -2,8 +2,9 @@
 
 ``NAME`` is a shipped sweep: ``tiny`` (minutes on a laptop CPU; the tests run it), ``cpu`` (a few hours on
 2 cores: a small but real answer, ConceptACT against ACT on sorting), ``cpu-paper`` (the paper's comparison,
-both tasks and five methods, at this scale: ≈ 25 h on 2 cores), ``paper`` (the full study, GPU scale). Rerun the same command to continue
-an interrupted sweep; then ``conceptact report DIR``.
+both tasks and five methods, at this scale: ≈ 25 h on 2 cores), ``paper`` (the full study, GPU scale). Rerun
+the same command to continue an interrupted sweep (``--methods``/``--tasks``: part of it now, the rest
+later); then ``conceptact report DIR``.
 """
 
 from __future__ import annotations
@@ -17,6 +18,13 @@ def register(sub) -> None:
     p = sub.add_parser("sweep", help="run a study: every cell of a sweep file", description=__doc__.splitlines()[0])
     p.add_argument("sweep", metavar="FILE|NAME", help=f"a sweep TOML file, or a shipped sweep: {', '.join(SHIPPED)}")
     p.add_argument("--out", required=True, metavar="DIR", help="sweep directory (rerun with it to continue)")
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        metavar="NAME",
+        help="run only these methods' cells now (the sweep's names); the rest later",
+    )
+    p.add_argument("--tasks", nargs="+", metavar="TASK", help="run only these tasks' cells now")
     p.add_argument("--executor", choices=("local", "ray"), default="local")
     p.add_argument(
         "--workers", type=int, default=None, help="local: cells side by side, one core each (default: one per core)"
@@ -42,10 +50,13 @@ def run(args) -> int:
         )
     else:
         executor = make_executor("local", workers=args.workers)
-    summary = run_sweep(sweep, args.out, executor, progress=not args.no_progress)
+    summary = run_sweep(
+        sweep, args.out, executor, progress=not args.no_progress, methods=args.methods, tasks=args.tasks
+    )
+    later = f", {summary.left} left for a run without --methods/--tasks" if summary.left else ""
     print(
         f"{args.out}: {summary.skipped + summary.finished}/{summary.cells} cells finished "
-        f"({summary.finished} now, {summary.skipped} before), {len(summary.failed)} failed; "
+        f"({summary.finished} now, {summary.skipped} before), {len(summary.failed)} failed{later}; "
         f"{summary.wall_time_s / 60:.1f} min, {summary.cells_per_hour:.1f} cells/hour"
     )
     for cell, error in summary.failed:

@@ -10,13 +10,15 @@ A sweep directory::
 
 Rerunning the same command skips cells the table holds as finished, resumes a cell that was interrupted
 from its last checkpoint (checkpoints are written at every evaluation, only the newest kept), and retries
-cells recorded as failed.
+cells recorded as failed. ``methods``/``tasks`` run part of the grid now (what no open question can change
+first, say); the protocol is the whole sweep's either way, and a later run without them does the rest.
 """
 
 from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +34,7 @@ SWEEP_FILE = "sweep.json"
 class SweepSummary:
     cells: int
     skipped: int  # finished before this invocation
+    left: int  # neither finished nor run now: outside the ``methods``/``tasks`` asked for
     finished: int  # finished by this invocation
     failed: list[tuple[str, str]]  # (cell, error) of this invocation
     wall_time_s: float
@@ -42,21 +45,34 @@ class SweepSummary:
         return 3600.0 * ran / self.wall_time_s if ran and self.wall_time_s > 0 else 0.0
 
 
-def run_sweep(sweep: SweepConfig, out: str | Path, executor, progress: bool = True) -> SweepSummary:
+def run_sweep(
+    sweep: SweepConfig,
+    out: str | Path,
+    executor,
+    progress: bool = True,
+    methods: Sequence[str] | None = None,
+    tasks: Sequence[str] | None = None,
+) -> SweepSummary:
     start = time.perf_counter()
     out = Path(out)
+    wanted = _wanted(sweep, methods, tasks)  # checked before anything is written
     record_sweep(sweep, out)
     table = ResultsTable(out / "results.parquet")
     finished = table.cells(OK)  # reads (and checks) the table before any training starts
-    datasets = {task: _dataset(sweep, task, out, progress) for task in sweep.tasks}
     cells = sweep.cells()
-    todo = [c for c in cells if c.id not in finished]
+    unfinished = [c for c in cells if c.id not in finished]
+    todo = [c for c in unfinished if wanted(c)]
+    datasets = {task: _dataset(sweep, task, out, progress) for task in sweep.tasks if any(c.task == task for c in todo)}
     jobs = [cell_job(sweep, c, datasets[c.task], out) for c in todo]
     labels = {j.cell: j.labels for j in jobs}
     failed: list[tuple[str, str]] = []
     done_now = 0
     bar = _bar(len(cells), len(cells) - len(todo), progress)
-    print(f"{len(cells)} cells, {len(cells) - len(todo)} already finished; running {len(todo)} ({executor.describe()})")
+    later = f"; {len(unfinished) - len(todo)} left for later" if len(todo) < len(unfinished) else ""
+    print(
+        f"{len(cells)} cells, {len(cells) - len(unfinished)} already finished; "
+        f"running {len(todo)} ({executor.describe()}){later}"
+    )
 
     def on_done(outcome: CellOutcome) -> None:
         nonlocal done_now
@@ -78,11 +94,24 @@ def run_sweep(sweep: SweepConfig, out: str | Path, executor, progress: bool = Tr
             bar.close()
     return SweepSummary(
         cells=len(cells),
-        skipped=len(cells) - len(todo),
+        skipped=len(cells) - len(unfinished),
+        left=len(unfinished) - len(todo),
         finished=done_now,
         failed=failed,
         wall_time_s=time.perf_counter() - start,
     )
+
+
+def _wanted(sweep: SweepConfig, methods: Sequence[str] | None, tasks: Sequence[str] | None) -> Callable[[Cell], bool]:
+    """The cells to run now: those of ``methods`` (names as the sweep gives them) on ``tasks``; None: all."""
+    for asked, known, flag in (
+        (methods, [m.name for m in sweep.methods], "--methods"),
+        (tasks, sweep.tasks, "--tasks"),
+    ):
+        unknown = [x for x in asked or () if x not in known]
+        if unknown:
+            raise ValueError(f"{flag} {' '.join(unknown)}: not in sweep {sweep.name!r} (it has: {', '.join(known)})")
+    return lambda c: (methods is None or c.method.name in methods) and (tasks is None or c.task in tasks)
 
 
 def record_sweep(sweep: SweepConfig, out: Path) -> None:

@@ -11,7 +11,6 @@ successful demonstrations; the summary says how many were retried.
 from __future__ import annotations
 
 import contextlib
-
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
