@@ -5,7 +5,7 @@ import os
 import pytest
 
 from conceptact.threads import PROCESSES_VAR, available_cores
-from conceptact.workers import map_in_processes, worker_count
+from conceptact.workers import imap_in_processes, map_in_processes, worker_count
 from tests.processes import HAS_PROC, alive
 
 
@@ -38,6 +38,22 @@ def test_jobs_run_in_spawned_workers_that_share_the_cores():
     assert {share for _, _, share, _ in results} == {"2"}
     assert {threads for *_, threads in results} == {max(1, available_cores() // 2)}  # no oversubscription
     assert os.environ.get(PROCESSES_VAR) is None  # the parent's environment is left as it was
+
+
+def _square_late_first(x: int) -> int:
+    import time
+
+    if x == 6:
+        raise ValueError("job 6 failed")
+    time.sleep(0.3 * max(0, 5 - x))  # the first items finish last
+    return x * x
+
+
+def test_streamed_results_come_in_order_and_a_failure_at_its_turn():
+    got = imap_in_processes(_square_late_first, range(8), workers=2)
+    assert [next(got) for _ in range(6)] == [0, 1, 4, 9, 16, 25]
+    with pytest.raises(ValueError, match="job 6 failed"):
+        next(got)
 
 
 def test_one_worker_runs_in_this_process():

@@ -14,6 +14,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import threading
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from multiprocessing.pool import Pool
@@ -63,6 +64,27 @@ def map_in_processes(
                 on_wait()
         results = [j.get() for j in jobs]
     return results
+
+
+def imap_in_processes(fn: Callable[[T], R], items: Sequence[T], workers: int) -> Iterator[R]:
+    """``fn(x)`` for each of ``items`` in ``workers`` spawned processes, yielded in order as they finish,
+    with at most ``2 × workers`` jobs in flight (a consumer slower than its workers does not pile results up).
+    A job's exception is raised at its turn; closing the iterator (or leaving it by an exception) stops the
+    workers at once.
+    """
+    with process_pool(workers) as pool:
+        pending: deque = deque()
+        todo = iter(items)
+        for x in todo:
+            pending.append(pool.apply_async(fn, (x,)))
+            if len(pending) >= 2 * workers:
+                break
+        while pending:
+            result = pending.popleft().get()
+            for x in todo:  # one more in for each one out
+                pending.append(pool.apply_async(fn, (x,)))
+                break
+            yield result
 
 
 @contextmanager

@@ -152,6 +152,7 @@ def collect_demonstrations(
     from conceptact.data import LeRobotDatasetWriter
     from conceptact.sim.demonstrator import ScriptedDemonstrator
     from conceptact.sim.env import make_env
+    from conceptact.workers import imap_in_processes
 
     out = Path(out)
     if out.exists() and not overwrite:
@@ -176,7 +177,7 @@ def collect_demonstrations(
         if n > 1:
             env.close()  # the workers build their own
             args = [(task, env.task.rule, tuple(image_size), c.id, seed, j, len(jobs)) for j, c in enumerate(jobs)]
-            episodes = _in_workers(_record_in_worker, args, n)
+            episodes = imap_in_processes(_record_in_worker, args, n)
         else:
             demo = ScriptedDemonstrator(env)
             episodes = (record_job(env, demo, c, seed, j, len(jobs)) for j, c in enumerate(jobs))
@@ -197,26 +198,3 @@ def collect_demonstrations(
     finally:
         env.close()
     return CollectSummary(out, len(jobs), len(chosen), frames, retries)
-
-
-def _in_workers(fn, args: list, workers: int):
-    """``fn(a)`` for each of ``args`` in ``workers`` spawned processes, yielded in order as they finish, with
-    at most ``2 × workers`` episodes in flight (a writer slower than its workers does not pile them up).
-    """
-    from collections import deque
-
-    from conceptact.workers import process_pool
-
-    with process_pool(workers) as pool:
-        pending: deque = deque()
-        todo = iter(args)
-        for a in todo:
-            pending.append(pool.apply_async(fn, (a,)))
-            if len(pending) >= 2 * workers:
-                break
-        while pending:
-            result = pending.popleft().get()  # re-raises a worker's exception; leaving the block stops the rest
-            for a in todo:
-                pending.append(pool.apply_async(fn, (a,)))
-                break
-            yield result
