@@ -5,7 +5,7 @@ import os
 import pytest
 
 from conceptact.threads import PROCESSES_VAR, available_cores
-from conceptact.workers import imap_in_processes, map_in_processes, worker_count
+from conceptact.workers import WorkerDied, each_in_processes, imap_in_processes, map_in_processes, worker_count
 from tests.processes import HAS_PROC, alive
 
 
@@ -63,6 +63,28 @@ def test_one_worker_runs_in_this_process():
 def test_a_failing_job_raises_its_own_error():
     with pytest.raises(ValueError, match="job 1 failed"):
         map_in_processes(_fail, [0, 1, 2], workers=2, poll_s=0.1)
+
+
+def _killed_at_one(x: int) -> int:
+    import signal
+
+    if x == 1:
+        os.kill(os.getpid(), signal.SIGKILL)  # as the OOM killer would
+    return x
+
+
+def test_a_worker_killed_mid_job_is_reported_not_waited_for():
+    with pytest.raises(WorkerDied, match="job 1: its worker process was killed by SIGKILL"):
+        map_in_processes(_killed_at_one, [0, 1, 2], workers=2, poll_s=0.1)
+    # a sweep records that cell as failed and goes on with the others
+    got = dict(each_in_processes(_killed_at_one, [0, 1, 2], workers=2, died=lambda i, err: f"failed: {err}"))
+    assert got[0] == 0 and got[2] == 2 and got[1].startswith("failed: job 1") and "out of memory?" in got[1]
+
+
+def test_a_job_error_carries_the_worker_traceback():
+    with pytest.raises(ValueError, match="job 1 failed") as info:
+        map_in_processes(_fail, [1], workers=2)
+    assert "in _fail" in str(info.value.__cause__)  # where in the worker it was raised
 
 
 def _slow_or_fail(x: int) -> int:

@@ -50,20 +50,103 @@ def map_in_processes(
     """
     if workers <= 1:
         return [fn(x) for x in items]
-    with process_pool(workers, maxtasksperchild=1) as pool:
-        jobs = [pool.apply_async(fn, (x,)) for x in items]
-        while True:
-            failed = next((j for j in jobs if j.ready() and not j.successful()), None)
-            if failed is not None:
-                failed.get()  # re-raises the job's own exception; leaving the block stops the rest
-            running = [j for j in jobs if not j.ready()]
-            if not running:
-                break
-            running[0].wait(poll_s)
-            if on_wait is not None:
-                on_wait()
-        results = [j.get() for j in jobs]
-    return results
+    results: dict[int, R] = {}
+    for i, result in each_in_processes(fn, items, workers, on_wait=on_wait, poll_s=poll_s):
+        results[i] = result  # the first job to fail raises here; leaving the loop stops the others
+    return [results[i] for i in range(len(items))]
+
+
+class RemoteTraceback(Exception):
+    """The worker's traceback, attached as the cause of the exception re-raised in the parent."""
+
+    def __str__(self) -> str:
+        return f"\n\n(in the worker process)\n{self.args[0]}"
+
+
+class WorkerDied(RuntimeError):
+    """A job's process ended without a result: killed (the OOM killer, a user), or crashed in native code."""
+
+
+def each_in_processes(
+    fn: Callable[[T], R],
+    items: Sequence[T],
+    workers: int,
+    on_wait: Callable[[], None] | None = None,
+    poll_s: float | None = None,
+    died: Callable[[int, WorkerDied], R] | None = None,
+) -> Iterator[tuple[int, R]]:
+    """``(i, fn(items[i]))`` as each job finishes, every job in a fresh spawned process, ``workers`` at once.
+
+    A job's exception is raised here as it arrives. A process that dies without a result raises
+    ``WorkerDied`` naming the job and how it ended, or, given ``died``, yields ``(i, died(i, error))`` and the
+    other jobs go on (a sweep records that cell as failed). ``multiprocessing.Pool`` would instead wait for
+    ever on the lost job. Leaving the iterator early terminates the jobs still running.
+    """
+    from multiprocessing.connection import wait
+
+    ctx = spawn_context()
+    running: dict = {}  # the result pipe's reading end → (job index, process)
+    todo = iter(enumerate(items))
+    with children_share_cores(workers):
+        try:
+            while True:
+                while len(running) < workers and (job := next(todo, None)) is not None:
+                    reader, writer = ctx.Pipe(duplex=False)
+                    process = ctx.Process(target=_run_job, args=(writer, fn, job[1], os.getpid()))
+                    process.start()
+                    writer.close()  # the child holds the only writing end: its death reads as EOF here
+                    running[reader] = (job[0], process)
+                if not running:
+                    return
+                ready = wait(list(running), timeout=poll_s)
+                for reader in ready:
+                    i, process = running.pop(reader)
+                    try:
+                        status, value, trace = reader.recv()
+                    except EOFError:
+                        process.join()
+                        error = WorkerDied(f"job {i}: its worker process {_ended(process.exitcode)} without a result")
+                        if died is None:
+                            raise error from None
+                        status, value, trace = "ok", died(i, error), None
+                    finally:
+                        reader.close()
+                    process.join()
+                    if status == "error":
+                        raise value from RemoteTraceback(trace)
+                    yield i, value
+                if not ready and on_wait is not None:
+                    on_wait()
+        finally:
+            for _, process in running.values():
+                process.terminate()
+            for _, process in running.values():
+                process.join()
+
+
+def _run_job(conn, fn: Callable, x, parent: int) -> None:
+    _die_with_parent(parent)
+    import traceback
+
+    try:
+        reply = ("ok", fn(x), None)
+    except BaseException as err:  # sent back, raised in the parent with this traceback as its cause
+        reply = ("error", err, traceback.format_exc())
+    try:
+        conn.send(reply)
+    except Exception as err:  # an unpicklable result or exception: say so rather than die silently
+        what = "result" if reply[0] == "ok" else f"exception {reply[1]!r:.200}"
+        conn.send(("error", RuntimeError(f"the job's {what} could not be sent back: {err}"), reply[2]))
+    conn.close()
+
+
+def _ended(exitcode: int | None) -> str:
+    if exitcode is not None and exitcode < 0:
+        import signal
+
+        name = signal.Signals(-exitcode).name
+        return f"was killed by {name}" + (" (out of memory?)" if name == "SIGKILL" else "")
+    return f"exited with code {exitcode}"
 
 
 def imap_in_processes(fn: Callable[[T], R], items: Sequence[T], workers: int) -> Iterator[R]:

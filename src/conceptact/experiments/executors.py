@@ -14,8 +14,9 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Sequence
 
+from conceptact.experiments.results_table import FAILED
 from conceptact.experiments.sweep_cell import CellJob, CellOutcome, run_cell
-from conceptact.workers import process_pool
+from conceptact.workers import each_in_processes
 
 OnDone = Callable[[CellOutcome], None]
 
@@ -34,9 +35,12 @@ class LocalExecutor:
             for job in jobs:
                 on_done(run_cell(job))
             return
-        with process_pool(min(self.workers, len(jobs)), maxtasksperchild=1) as pool:
-            for outcome in pool.imap_unordered(run_cell, jobs):
-                on_done(outcome)
+
+        def died(i: int, error: Exception) -> CellOutcome:  # recorded as failed like any other error
+            return CellOutcome(jobs[i].cell, FAILED, error=str(error))
+
+        for _, outcome in each_in_processes(run_cell, jobs, min(self.workers, len(jobs)), died=died):
+            on_done(outcome)
 
 
 class RayExecutor:
