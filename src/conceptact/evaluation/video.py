@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from fractions import Fraction
 from pathlib import Path
@@ -20,6 +19,7 @@ import av
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from conceptact.atomic import temp_file_beside
 from conceptact.constants import image_key
 
 FONT_SIZE = 14
@@ -60,11 +60,8 @@ class EpisodeVideo:
         self.height = _even(self._image_h + 2 * PAD + LINE_HEIGHT * (1 + rows))
         self.frames = 0
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".tmp")
+        fd, tmp = temp_file_beside(self.path)
         os.close(fd)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600 files; a video is for sharing
         self._tmp = Path(tmp)
         self._container = av.open(tmp, "w", format="mp4")
         self._stream = self._container.add_stream("libx264", rate=self.fps, options={"crf": CRF})

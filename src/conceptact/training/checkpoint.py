@@ -9,12 +9,12 @@ from __future__ import annotations
 import json
 import random
 import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from conceptact.atomic import temp_dir_beside
 from conceptact.policies.common.pretrained import CheckpointError, atomic_write_bytes
 
 POLICY_DIR = "pretrained_model"
@@ -50,7 +50,7 @@ def save_checkpoint(run_dir: Path, step: int, policy, optimizer, scheduler, trai
     root = run_dir / "checkpoints"
     root.mkdir(parents=True, exist_ok=True)
     final = root / f"{step:07d}"
-    tmp = Path(tempfile.mkdtemp(dir=root, prefix=f".{step:07d}."))
+    tmp = temp_dir_beside(final)
     try:
         policy.save_pretrained(tmp / POLICY_DIR)
         if training_data is not None:
