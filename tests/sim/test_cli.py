@@ -92,9 +92,12 @@ def test_two_collection_workers_write_the_dataset_one_process_writes(tmp_path, c
         a, b = one.episode(e), two.episode(e)
         np.testing.assert_array_equal(a[ACTION], b[ACTION])
         np.testing.assert_array_equal(a[OBS_STATE], b[OBS_STATE])
-        np.testing.assert_array_equal(
-            one.frames(e, "observation.images.scene"), two.frames(e, "observation.images.scene")
-        )
+        # The same scenes, rendered in other processes: equal but for rounding at a few edge pixels (seen
+        # under load: 0.8 % of the pixels, by up to 37 levels); a different scene differs almost everywhere.
+        f1 = one.frames(e, "observation.images.scene").astype(np.int16)
+        f2 = two.frames(e, "observation.images.scene").astype(np.int16)
+        assert f1.shape == f2.shape
+        assert np.mean(f1 != f2) < 0.02 and np.abs(f1 - f2).mean() < 0.5
     # the two demonstrations of one configuration are different draws
     assert not np.array_equal(one.episode(0)[ACTION][:50], one.episode(1)[ACTION][:50])
     capsys.readouterr()
