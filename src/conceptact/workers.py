@@ -14,6 +14,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import threading
+import traceback
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -102,16 +103,18 @@ def each_in_processes(
                 for reader in ready:
                     i, process = running.pop(reader)
                     try:
-                        status, value, trace = reader.recv()
-                    except EOFError:
-                        process.join()
-                        error = WorkerDied(f"job {i}: its worker process {_ended(process.exitcode)} without a result")
-                        if died is None:
-                            raise error from None
-                        status, value, trace = "ok", died(i, error), None
+                        reply = reader.recv()
+                    except EOFError:  # the process ended without sending anything
+                        reply = None
                     finally:
                         reader.close()
                     process.join()
+                    if reply is None:
+                        error = WorkerDied(f"job {i}: its worker process {_ended(process.exitcode)} without a result")
+                        if died is None:
+                            raise error
+                        reply = ("ok", died(i, error), None)
+                    status, value, trace = reply
                     if status == "error":
                         raise value from RemoteTraceback(trace)
                     yield i, value
@@ -126,8 +129,6 @@ def each_in_processes(
 
 def _run_job(conn, fn: Callable, x, parent: int) -> None:
     _die_with_parent(parent)
-    import traceback
-
     try:
         reply = ("ok", fn(x), None)
     except BaseException as err:  # sent back, raised in the parent with this traceback as its cause
@@ -171,7 +172,7 @@ def imap_in_processes(fn: Callable[[T], R], items: Sequence[T], workers: int) ->
 
 
 @contextmanager
-def process_pool(workers: int, maxtasksperchild: int | None = None) -> Iterator[Pool]:
+def process_pool(workers: int) -> Iterator[Pool]:
     """A pool of ``workers`` spawned processes told that they share the cores, stopped when the block ends.
 
     Its workers never outlive this process: leaving the block (normally, by an exception, or by SIGTERM,
@@ -180,9 +181,7 @@ def process_pool(workers: int, maxtasksperchild: int | None = None) -> Iterator[
     training worker would otherwise go on writing into a run that a resumed sweep is writing too.
     """
     with children_share_cores(workers):
-        pool = spawn_context().Pool(
-            workers, initializer=_die_with_parent, initargs=(os.getpid(),), maxtasksperchild=maxtasksperchild
-        )
+        pool = spawn_context().Pool(workers, initializer=_die_with_parent, initargs=(os.getpid(),))
         try:
             yield pool
             pool.close()

@@ -67,7 +67,7 @@ def run_sweep(
     labels = {j.cell: j.labels for j in jobs}
     failed: list[tuple[str, str]] = []
     done_now = 0
-    bar = _bar(len(cells), len(cells) - len(todo), progress)
+    bar = _bar(len(cells), len(cells) - len(unfinished), progress)  # cells left for later are not done
     later = f"; {len(unfinished) - len(todo)} left for later" if len(todo) < len(unfinished) else ""
     print(
         f"{len(cells)} cells, {len(cells) - len(unfinished)} already finished; "
