@@ -101,7 +101,11 @@ def parse() -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--eval-every-min", type=float, default=5.0)
     p.add_argument("--eval-episodes", type=int, default=10, help="held-out episodes per periodic evaluation")
     p.add_argument("--final-episodes", type=int, default=20, help="held-out and training episodes at the end")
-    p.add_argument("--temporal-ensemble", type=float, default=None, help="evaluate with ensembling (m)")
+    execution = p.add_mutually_exclusive_group()
+    execution.add_argument("--temporal-ensemble", type=float, default=None, help="evaluate with ensembling (m)")
+    execution.add_argument(
+        "--n-action-steps", type=int, default=None, help="evaluate executing K actions of each chunk per query"
+    )
     p.add_argument("--max-steps", type=int, default=None, help="shorter evaluation episodes (toy runs, tests)")
     p.add_argument("--label", required=True)
     p.add_argument("--out", type=Path, default=Path("outputs/learning"))
@@ -140,7 +144,11 @@ def final_evaluation(policy, args) -> tuple:
     episodes (spread over the split), on fixed seeds so every run and lever sees the same initial states.
     """
     final = EvalConfig(
-        task=args.task, episodes=args.final_episodes, temporal_ensemble=args.temporal_ensemble, max_steps=args.max_steps
+        task=args.task,
+        episodes=args.final_episodes,
+        temporal_ensemble=args.temporal_ensemble,
+        n_action_steps=args.n_action_steps,
+        max_steps=args.max_steps,
     )
     held = evaluate_policy(policy, final.replace(seed=1000), progress=False)
     spread = get_task(args.task).spread_configurations("train", args.final_episodes)
@@ -221,6 +229,8 @@ def main() -> None:
         "curve": curve,
         "val_l1": val[-1].get("l1_loss") if val else None,
         "temporal_ensemble": args.temporal_ensemble,
+        "n_action_steps": args.n_action_steps,
+        "execution": {k: held.settings.get(k) for k in ("n_action_steps", "temporal_ensemble_coeff")},  # as run
         "held_out": record(held),
         "train_configs": record(seen),
     }
