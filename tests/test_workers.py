@@ -56,6 +56,19 @@ def test_streamed_results_come_in_order_and_a_failure_at_its_turn():
         next(got)
 
 
+def test_streamed_jobs_share_persistent_workers():
+    results = list(imap_in_processes(_report, range(6), workers=2))
+    assert [r[0] for r in results] == [0, 1, 4, 9, 16, 25]
+    pids = {pid for _, pid, _, _ in results}
+    assert len(pids) <= 2 and os.getpid() not in pids  # a worker's start is paid once, not once per job
+    assert {share for _, _, share, _ in results} == {"2"}
+
+
+def test_a_streamed_job_whose_worker_is_killed_raises_instead_of_hanging():
+    with pytest.raises(WorkerDied, match="job 1: its worker process was killed by SIGKILL"):
+        list(imap_in_processes(_killed_at_one, range(4), workers=2))  # at once: job 0 may not be out yet
+
+
 def test_one_worker_runs_in_this_process():
     assert [r[1] for r in map_in_processes(_report, [1, 2], workers=1)] == [os.getpid()] * 2
 

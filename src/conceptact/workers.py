@@ -18,7 +18,6 @@ import traceback
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from multiprocessing.pool import Pool
 from typing import TypeVar
 
 from conceptact.threads import PROCESSES_VAR, available_cores
@@ -129,6 +128,12 @@ def each_in_processes(
 
 def _run_job(conn, fn: Callable, x, parent: int) -> None:
     _die_with_parent(parent)
+    _reply(conn, fn, x)
+    conn.close()
+
+
+def _reply(conn, fn: Callable, x) -> None:
+    """Send ``("ok", fn(x), None)``, or ``("error", exception, traceback)`` to be raised in the parent."""
     try:
         reply = ("ok", fn(x), None)
     except BaseException as err:  # sent back, raised in the parent with this traceback as its cause
@@ -138,7 +143,6 @@ def _run_job(conn, fn: Callable, x, parent: int) -> None:
     except Exception as err:  # an unpicklable result or exception: say so rather than die silently
         what = "result" if reply[0] == "ok" else f"exception {reply[1]!r:.200}"
         conn.send(("error", RuntimeError(f"the job's {what} could not be sent back: {err}"), reply[2]))
-    conn.close()
 
 
 def _ended(exitcode: int | None) -> str:
@@ -152,50 +156,86 @@ def _ended(exitcode: int | None) -> str:
 
 def imap_in_processes(fn: Callable[[T], R], items: Sequence[T], workers: int) -> Iterator[R]:
     """``fn(x)`` for each of ``items`` in ``workers`` spawned processes, yielded in order as they finish,
-    with at most ``2 × workers`` jobs in flight (a consumer slower than its workers does not pile results up).
-    A job's exception is raised at its turn; closing the iterator (or leaving it by an exception) stops the
-    workers at once.
+    with at most ``2 × workers`` jobs between submission and yield (a consumer slower than its workers does
+    not pile results up). The workers persist across jobs (a demonstrator's start, ≈ 3 s, is paid once per
+    worker) and may keep state between them. A job's exception is raised at its turn; a worker that dies
+    mid-job (the OOM killer) raises ``WorkerDied`` at once, where a ``multiprocessing.Pool`` would wait for
+    ever. Closing the iterator (or leaving it by an exception) stops the workers at once.
     """
-    with process_pool(workers) as pool:
-        pending: deque = deque()
-        todo = iter(items)
-        for x in todo:
-            pending.append(pool.apply_async(fn, (x,)))
-            if len(pending) >= 2 * workers:
-                break
-        while pending:
-            result = pending.popleft().get()
-            for x in todo:  # one more in for each one out
-                pending.append(pool.apply_async(fn, (x,)))
-                break
-            yield result
+    from multiprocessing.connection import wait
 
-
-@contextmanager
-def process_pool(workers: int) -> Iterator[Pool]:
-    """A pool of ``workers`` spawned processes told that they share the cores, stopped when the block ends.
-
-    Its workers never outlive this process: leaving the block (normally, by an exception, or by SIGTERM,
-    which ``conceptact``'s command turns into an exception) terminates them, and a worker whose parent dies
-    without that chance (SIGKILL, the end of a session) stops itself (`_die_with_parent`). An orphaned
-    training worker would otherwise go on writing into a run that a resumed sweep is writing too.
-    """
+    ctx = spawn_context()
+    queued: dict = {}  # a worker's connection → the indices of the jobs sent to it, oldest first
+    processes: dict = {}  # a worker's connection → its process
+    replies: dict[int, tuple] = {}  # finished jobs not yet yielded
+    todo = iter(enumerate(items))
+    sent = yielded = 0
     with children_share_cores(workers):
-        pool = spawn_context().Pool(workers, initializer=_die_with_parent, initargs=(os.getpid(),))
         try:
-            yield pool
-            pool.close()
+            for _ in range(workers):
+                conn, child_end = ctx.Pipe()
+                process = ctx.Process(target=_serve, args=(child_end, fn, os.getpid()))
+                process.start()
+                child_end.close()  # the worker holds the only other end: its death reads as EOF here
+                queued[conn], processes[conn] = deque(), process
+            more = True
+            while True:
+                while more and sent - yielded < 2 * workers:
+                    conn = min(queued, key=lambda c: len(queued[c]))  # the least loaded worker
+                    if (job := next(todo, None)) is None:
+                        more = False
+                        break
+                    queued[conn].append(job[0])
+                    sent += 1
+                    try:
+                        conn.send(job)  # a job is small: this never waits on a worker busy sending its result
+                    except (BrokenPipeError, ConnectionResetError):
+                        raise _died(processes[conn], queued[conn][0]) from None
+                if yielded in replies:
+                    status, value, trace = replies.pop(yielded)
+                    if status == "error":
+                        raise value from RemoteTraceback(trace)
+                    yielded += 1
+                    yield value
+                    continue
+                if yielded == sent:  # nothing left to send or to wait for
+                    return
+                for conn in wait([c for c in queued if queued[c]]):
+                    try:
+                        reply = conn.recv()
+                    except (EOFError, ConnectionResetError):  # it ended without sending (reset: jobs left unread)
+                        raise _died(processes[conn], queued[conn][0]) from None
+                    replies[queued[conn].popleft()] = reply
         finally:
-            pool.terminate()
-            pool.join()
+            for conn, process in processes.items():
+                conn.close()
+                process.terminate()
+            for process in processes.values():
+                process.join()
+
+
+def _died(process, job: int) -> WorkerDied:
+    process.join()
+    return WorkerDied(f"job {job}: its worker process {_ended(process.exitcode)} without a result")
+
+
+def _serve(conn, fn: Callable, parent: int) -> None:
+    """A persistent worker: ``(i, x)`` in, ``fn(x)``'s reply out, until the parent closes the pipe."""
+    _die_with_parent(parent)
+    while True:
+        try:
+            _, x = conn.recv()
+        except EOFError:
+            return
+        _reply(conn, fn, x)
 
 
 def _die_with_parent(parent: int) -> None:
     """Run in each worker as it starts: a thread that ends the worker once its parent process is gone.
 
-    Not ``prctl(PR_SET_PDEATHSIG)``: that signal follows the parent *thread* that started the worker, and
-    a pool starts its replacement workers from a thread that ends at ``close()``, killing an idle worker
-    that holds the pool's queue lock and deadlocking the pool's shutdown.
+    Not ``prctl(PR_SET_PDEATHSIG)``: that signal follows the parent *thread* that started the worker, so a
+    worker started from a short-lived thread (as ``multiprocessing.Pool`` starts its replacements) would be
+    killed while its parent lives on.
     """
     if os.getppid() != parent:  # gone before this worker started
         os._exit(1)
