@@ -234,3 +234,18 @@ def test_concept_weight_schedule_along_the_steps(method):
 def test_concept_weight_schedule_errors_name_the_fields(fields, message):
     with pytest.raises(ValueError, match=message):
         tiny_policy("conceptact", **fields)
+
+
+def test_lr_concept_puts_the_concept_attention_in_its_own_group():
+    policy = tiny_policy("conceptact", lr=2e-4, lr_concept=5e-3)
+    groups = {g["name"]: g for g in policy.get_optim_params()}
+    assert sorted(groups) == ["backbone", "concept", "main"]
+    concept = {id(p) for p in policy.model.concept_layer.classes.parameters()}
+    assert {id(p) for p in groups["concept"]["params"]} == concept and groups["concept"]["lr"] == 5e-3
+    assert not concept & {id(p) for p in groups["main"]["params"]}  # no parameter stepped twice
+    seen = [id(p) for g in groups.values() for p in g["params"]]
+    assert sorted(seen) == sorted(id(p) for p in policy.parameters() if p.requires_grad)
+    assert id(policy.model.concept_layer.proj.weight) in {id(p) for p in groups["main"]["params"]}
+    assert [g["name"] for g in tiny_policy("conceptact").get_optim_params()] == ["main", "backbone"]  # unset
+    with pytest.raises(ValueError, match="lr_concept=0"):
+        tiny_policy("conceptact", lr_concept=0)

@@ -33,12 +33,18 @@ class ConceptACTConfig(ConceptConfigMixin, ACTConfig):
     # nothing). `identity`: W = [I 0 … 0], so the layer starts as the plain encoder layer and the decoder
     # first sees what ACT's would; the concept outputs enter as W's other blocks learn (docs/learning.md).
     concept_proj_init: Literal["xavier", "identity"] = "xavier"
+    # Learning rate of the concept attention itself (value embeddings E_j and their Q/K/V/O maps; not the
+    # shared trunk, not W_proj). None: `lr`. AdamW's steps do not scale with λ, so this, not λ, sets how fast
+    # the concept layer fits its targets (a lever of issue 21: docs/learning.md).
+    lr_concept: float | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._validate_concepts()
         if self.concept_loss not in ("paper", "nll"):
             raise ValueError(f"{type(self).__name__}.concept_loss={self.concept_loss!r}: expected 'paper' or 'nll'")
+        if self.lr_concept is not None and not self.lr_concept > 0:
+            raise ValueError(f"{type(self).__name__}.lr_concept={self.lr_concept}: expected a rate > 0, or None")
         if self.concept_proj_init not in ("xavier", "identity"):
             raise ValueError(
                 f"{type(self).__name__}.concept_proj_init={self.concept_proj_init!r}: expected 'xavier' or 'identity'"

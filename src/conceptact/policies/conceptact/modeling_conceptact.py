@@ -33,6 +33,17 @@ class ConceptACTPolicy(ConceptPolicy):
     def _probabilities(self, out: ACTOutput) -> dict[str, Tensor]:
         return dict(zip(self.config.schema.names, out.concepts["probs"]))
 
+    def get_optim_params(self) -> list[dict]:
+        """ACT's groups; with ``lr_concept`` set, the concept attention in a third group at that rate."""
+        groups = super().get_optim_params()
+        if self.config.lr_concept is None:
+            return groups
+        concept = {id(p) for p in self.model.concept_layer.classes.parameters()}
+        main = next(g for g in groups if g["name"] == "main")
+        main["params"] = [p for p in main["params"] if id(p) not in concept]
+        params = [p for p in self.model.concept_layer.classes.parameters() if p.requires_grad]
+        return [*groups, {"params": params, "lr": self.config.lr_concept, "name": "concept"}]
+
 
 class ConceptACT(ACT):
     """ACT with ``n_encoder_layers − 1`` standard layers followed by a ``ConceptEncoderLayer``.
