@@ -109,7 +109,7 @@ def each_in_processes(
                         reader.close()
                     process.join()
                     if reply is None:
-                        error = WorkerDied(f"job {i}: its worker process {_ended(process.exitcode)} without a result")
+                        error = _died(process, i)
                         if died is None:
                             raise error
                         reply = ("ok", died(i, error), None)
@@ -215,6 +215,7 @@ def imap_in_processes(fn: Callable[[T], R], items: Sequence[T], workers: int) ->
 
 
 def _died(process, job: int) -> WorkerDied:
+    """The error for a job whose process ended without sending its result (joined here, to read how)."""
     process.join()
     return WorkerDied(f"job {job}: its worker process {_ended(process.exitcode)} without a result")
 

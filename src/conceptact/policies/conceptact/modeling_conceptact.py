@@ -38,10 +38,10 @@ class ConceptACTPolicy(ConceptPolicy):
         groups = super().get_optim_params()
         if self.config.lr_concept is None:
             return groups
-        concept = {id(p) for p in self.model.concept_layer.classes.parameters()}
+        params = [p for p in self.model.concept_layer.classes.parameters() if p.requires_grad]
+        concept = {id(p) for p in params}
         main = next(g for g in groups if g["name"] == "main")
         main["params"] = [p for p in main["params"] if id(p) not in concept]
-        params = [p for p in self.model.concept_layer.classes.parameters() if p.requires_grad]
         return [*groups, {"params": params, "lr": self.config.lr_concept, "name": "concept"}]
 
 
