@@ -179,9 +179,12 @@ def test_ordering_demo_at_a_toy_size(tmp_path):
     assert "b0%" in table or "b100%" in table
 
 
-def test_each_task_has_its_demo_steps_and_an_explicit_count_wins():
-    from conceptact.experiments.demo import DEMO_STEPS, DemoConfig
+def test_each_task_has_its_demo_steps_and_demonstrations_and_an_explicit_count_wins():
+    from conceptact.experiments.demo import DEMO_EPISODES_PER_CONFIG, DEMO_STEPS, DemoConfig
 
     assert DemoConfig().steps == DEMO_STEPS["sorting"] == 5000
     assert DemoConfig(task="ordering").steps == DEMO_STEPS["ordering"] > 5000
     assert DemoConfig(task="ordering", steps=7).steps == 7
+    assert DemoConfig().episodes_per_config == DEMO_EPISODES_PER_CONFIG["sorting"] == 2
+    assert DemoConfig(task="ordering").episodes_per_config == DEMO_EPISODES_PER_CONFIG["ordering"] == 2
+    assert DemoConfig(episodes_per_config=1).episodes_per_config == 1

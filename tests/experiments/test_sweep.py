@@ -299,6 +299,7 @@ def test_per_task_settings_reach_their_cells_and_a_task_added_later_brings_its_o
     assert (jobs["sorting"].train["steps"], jobs["sorting"].train["eval_every"]) == (2, 1)
     assert (jobs["ordering"].train["steps"], jobs["ordering"].train["eval_every"]) == (7, 7)
     assert jobs["ordering"].train["save_every"] == 7  # resumes from its own evaluations
+    assert [sweep.task_settings(t)["episodes_per_config"] for t in ("sorting", "ordering")] == [2, 2]
     out = tmp_path / "sweep"
     run_sweep(micro(sorting_data, methods=["act"]), out, LocalExecutor(1), progress=False)
     from conceptact.experiments.sweep import record_sweep
@@ -311,12 +312,30 @@ def test_per_task_settings_reach_their_cells_and_a_task_added_later_brings_its_o
         record_sweep(changed, out)  # sorting has run with the sweep's own steps
 
 
+def test_a_task_collects_its_own_number_of_demonstrations(tmp_path, monkeypatch, sorting_data):
+    from conceptact.experiments import collection
+    from conceptact.experiments import sweep as sweep_module
+
+    asked = {}
+    monkeypatch.setattr(collection, "ensure_demonstrations", lambda task, path, n, *a: asked.setdefault(task, n))
+    sweep = micro(
+        sorting_data,
+        tasks=["sorting", "ordering"],
+        data={"episodes_per_config": 2},
+        per_task={"sorting": {"episodes_per_config": 3}},
+    )
+    for task in sweep.tasks:
+        sweep_module._dataset(sweep, task, tmp_path, progress=False)
+    assert asked == {"sorting": 3, "ordering": 2}
+
+
 @pytest.mark.parametrize(
     "per_task, message",
     [
         ({"sortng": {}}, r"\[per_task\] 'sortng'"),
         ({"sorting": {"stepz": 3}}, r"unknown key\(s\) \['stepz'\]"),
         ({"sorting": {"steps": 0}}, r"steps=0: expected a whole number ≥ 1"),
+        ({"sorting": {"episodes_per_config": 0}}, r"episodes_per_config=0: expected a whole number ≥ 1"),
         ({"sorting": {"train": {"seed": 1}}}, r"\[per_task.sorting.train\]: \['seed'\]"),
         ({"sorting": 5}, "expected a table"),
     ],

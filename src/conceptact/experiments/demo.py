@@ -31,6 +31,9 @@ from conceptact.workers import map_in_processes, worker_count
 # side). Ordering: three pick-and-places per episode and ≈ 4× the frames; 5000 steps (0.8 passes) left
 # ConceptACT at 1.40 / 6 held out, 12 000 (≈ 2 passes, ≈ 43 min) brought it to 3.67 held out, 4.78 trained on.
 DEMO_STEPS = {"sorting": 5000, "ordering": 12000}
+# Demonstrations per training configuration, per task (docs/learning.md). Sorting: 40 configurations × 2 = 80;
+# ordering: 54 × 2 = 108.
+DEMO_EPISODES_PER_CONFIG = {"sorting": 2, "ordering": 2}
 
 
 @dataclass
@@ -40,7 +43,7 @@ class DemoConfig:
     # Sorting rule the demonstrations are collected and scored under; None: the task's default (prose, the
     # rule whose held-out objects the training data can answer: sim/sorting.py). Saved resolved.
     rule: Rule | None = None
-    episodes_per_config: int = 2  # 40 training configurations × 2 = 80 demonstrations
+    episodes_per_config: int | None = None  # None: the task's DEMO_EPISODES_PER_CONFIG (saved resolved)
     steps: int | None = None  # per method, the methods side by side; None: the task's DEMO_STEPS (saved resolved)
     batch_size: int = 8
     # Train on every demonstration: the held-out *configurations* measure generalisation. A random 20 %
@@ -67,6 +70,8 @@ class DemoConfig:
         self.rule = get_task(self.task, self.rule).rule
         if self.steps is None:
             self.steps = DEMO_STEPS[self.task]
+        if self.episodes_per_config is None:
+            self.episodes_per_config = DEMO_EPISODES_PER_CONFIG[self.task]
         if self.eval.rule is not None and get_task(self.task, self.eval.rule).rule != self.rule:
             raise ValueError(
                 f"DemoConfig.eval.rule={self.eval.rule!r} differs from DemoConfig.rule={self.rule!r}: the demo "

@@ -208,9 +208,9 @@ def _dataset(sweep: SweepConfig, task: str, out: Path, progress: bool) -> Path:
         return path
     from conceptact.experiments.collection import ensure_demonstrations
 
-    data = sweep.data
+    data, episodes = sweep.data, sweep.task_settings(task)["episodes_per_config"]
     return ensure_demonstrations(
-        task, out / "datasets" / task, data.episodes_per_config, data.configs, data.seed, progress, sweep.eval.rule
+        task, out / "datasets" / task, episodes, data.configs, data.seed, progress, sweep.eval.rule
     )
 
 

@@ -27,8 +27,8 @@
 
     [policy]                                     # policy overrides for every method
     [train]                                      # other TrainConfig fields (lr_schedule, precision, device, …)
-    [per_task.ordering]                          # optional: steps, eval_every, policy, train for one task
-    steps = 12000
+    [per_task.ordering]                          # optional: steps, eval_every, policy, train and
+    steps = 12000                                # episodes_per_config (its demonstrations) for one task
 
 Everything but the grid (tasks, methods, fractions, seeds) is the sweep's *protocol*: a sweep directory
 keeps the protocol it was started with (``sweep.json``), so cells trained under different settings never
@@ -55,7 +55,7 @@ else:  # pragma: no cover - Python 3.10
 PAPER_FRACTIONS = (0.33, 0.5, 0.66, 0.83, 1.0)
 PAPER_SEEDS = (42, 123, 456, 100, 101, 102, 103, 104, 105, 106)
 GRID_FIELDS = ("tasks", "methods", "fractions", "seeds")
-PER_TASK_KEYS = ("steps", "eval_every", "policy", "train")
+PER_TASK_KEYS = ("steps", "eval_every", "policy", "train", "episodes_per_config")
 
 
 @dataclass(frozen=True)
@@ -117,9 +117,10 @@ class SweepConfig:
     data: DataSpec = field(default_factory=DataSpec)
     policy: dict[str, Any] = field(default_factory=dict)
     train: dict[str, Any] = field(default_factory=dict)
-    # {task: {steps, eval_every, policy, train}} over the values above, for a task whose demo learns with
-    # settings of its own (e.g. ordering's longer training). Each task's entry is part of that task's
-    # protocol: a task added to the grid later brings its entry, an entry of a task already run is kept.
+    # {task: {steps, eval_every, policy, train, episodes_per_config}} over the values above, for a task whose
+    # demo learns with settings of its own (e.g. ordering's longer training, its demonstrations per
+    # configuration). Each task's entry is part of that task's protocol: a task added to the grid later
+    # brings its entry, an entry of a task already run is kept.
     per_task: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -172,9 +173,12 @@ class SweepConfig:
             raise ValueError(f"sweep [data.paths]: {missing} are not among the sweep's tasks {list(self.tasks)}")
 
     def task_settings(self, task: str) -> dict[str, Any]:
-        """steps, eval_every, policy and train for ``task``'s cells: the sweep's, its [per_task] entry over them."""
+        """steps, eval_every, policy, train and episodes_per_config for ``task``'s cells: the sweep's, its
+        [per_task] entry over them.
+        """
         own = self.per_task.get(task, {})
         return {
+            "episodes_per_config": own.get("episodes_per_config", self.data.episodes_per_config),
             "steps": own.get("steps", self.steps),
             "eval_every": own.get("eval_every", self.eval_every),
             "policy": {**self.policy, **own.get("policy", {})},
@@ -246,7 +250,7 @@ def _check_per_task(per_task: dict[str, Any]) -> None:
         unknown = sorted(set(settings) - set(PER_TASK_KEYS))
         if unknown:
             raise ValueError(f"sweep [per_task.{task}]: unknown key(s) {unknown}; allowed: {list(PER_TASK_KEYS)}")
-        for key in ("steps", "eval_every"):
+        for key in ("steps", "eval_every", "episodes_per_config"):
             if key in settings and (not isinstance(settings[key], int) or settings[key] < 1):
                 raise ValueError(f"sweep [per_task.{task}] {key}={settings[key]!r}: expected a whole number ≥ 1")
 
