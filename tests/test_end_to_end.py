@@ -185,6 +185,6 @@ def test_each_task_has_its_demo_steps_and_demonstrations_and_an_explicit_count_w
     assert DemoConfig().steps == DEMO_STEPS["sorting"] == 5000
     assert DemoConfig(task="ordering").steps == DEMO_STEPS["ordering"] > 5000
     assert DemoConfig(task="ordering", steps=7).steps == 7
-    assert DemoConfig().episodes_per_config == DEMO_EPISODES_PER_CONFIG["sorting"] == 2
+    assert DemoConfig().episodes_per_config == DEMO_EPISODES_PER_CONFIG["sorting"] == 3
     assert DemoConfig(task="ordering").episodes_per_config == DEMO_EPISODES_PER_CONFIG["ordering"] == 2
     assert DemoConfig(episodes_per_config=1).episodes_per_config == 1

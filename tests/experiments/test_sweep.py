@@ -207,6 +207,11 @@ def test_the_cpu_paper_sweep_has_the_five_methods_on_both_tasks_and_the_lambda_v
     assert len(study.seeds) >= 4 and study.fractions == (0.5, 1.0)
     assert len(cells) == (6 + 5) * 2 * len(study.seeds)
     assert study.task_settings("ordering")["steps"] > study.task_settings("sorting")["steps"] == 5000
+    from conceptact.experiments.demo import DEMO_EPISODES_PER_CONFIG, DEMO_STEPS
+
+    for task in study.tasks:  # each task at its demo's data and steps
+        own = study.task_settings(task)
+        assert (own["episodes_per_config"], own["steps"]) == (DEMO_EPISODES_PER_CONFIG[task], DEMO_STEPS[task])
     # a restricted method round-trips through sweep.json; an unrestricted one is written as before
     again = SweepConfig.from_dict(json.loads(json.dumps(study.to_dict())))
     assert again.cells() == cells and "tasks" not in study.to_dict()["methods"][0]

@@ -31,9 +31,10 @@ from conceptact.workers import map_in_processes, worker_count
 # side). Ordering: three pick-and-places per episode and ≈ 4× the frames; 5000 steps (0.8 passes) left
 # ConceptACT at 1.40 / 6 held out, 12 000 (≈ 2 passes, ≈ 43 min) brought it to 3.67 held out, 4.78 trained on.
 DEMO_STEPS = {"sorting": 5000, "ordering": 12000}
-# Demonstrations per training configuration, per task (docs/learning.md). Sorting: 40 configurations × 2 = 80;
-# ordering: 54 × 2 = 108.
-DEMO_EPISODES_PER_CONFIG = {"sorting": 2, "ordering": 2}
+# Demonstrations per training configuration, per task (docs/learning.md). Sorting: 40 configurations × 3 =
+# 120, with which ConceptACT at its sorting λ keeps its grasp while the concepts steer (P8: held-out grasp
+# 65 → 85 %, success 65 → 75 % against 80 demonstrations; ACT unchanged). Ordering: 54 × 2 = 108.
+DEMO_EPISODES_PER_CONFIG = {"sorting": 3, "ordering": 2}
 
 
 @dataclass
