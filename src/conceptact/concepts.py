@@ -115,13 +115,3 @@ class ConceptSchema:
             else:
                 raise ValueError(f"concept {c.name!r}: index {i} out of range 0..{len(c.values) - 1}")
         return out
-
-
-def simulated_task(schema: ConceptSchema | None) -> str | None:
-    """The simulated task a dataset's concept classes belong to (sorting or ordering), or None."""
-    names = set(schema.names) if schema is not None else set()
-    if "ordering" in names:
-        return "ordering"
-    if "target" in names:
-        return "sorting"
-    return None

@@ -179,12 +179,10 @@ def test_cpu_preset_lowers_the_concept_weight_of_concept_methods_only():
     from conceptact.policies import make_config
 
     for method in ("conceptact", "conceptact-heads"):
-        assert make_config(method, "cpu", concept_schema=SCHEMA).concept_weight == 0.05  # data of one's own
-        assert make_config(method, "cpu", "ordering", concept_schema=SCHEMA).concept_weight == 0.05
-        assert make_config(method, "cpu", "sorting", concept_schema=SCHEMA).concept_weight == 0.1  # its own λ
-        assert make_config(method, "paper", "sorting", concept_schema=SCHEMA).concept_weight == 0.2  # the paper's
-        assert make_config(method, "cpu", "sorting", concept_schema=SCHEMA, concept_weight=0.2).concept_weight == 0.2
-    assert not hasattr(make_config("act", "cpu", "sorting"), "concept_weight")
+        assert make_config(method, "cpu", concept_schema=SCHEMA).concept_weight == 0.05
+        assert make_config(method, "paper", concept_schema=SCHEMA).concept_weight == 0.2  # the paper's λ
+        assert make_config(method, "cpu", concept_schema=SCHEMA, concept_weight=0.2).concept_weight == 0.2
+    assert not hasattr(make_config("act", "cpu"), "concept_weight")
 
 
 @pytest.mark.parametrize("pre_norm", [True, False])

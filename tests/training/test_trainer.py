@@ -168,20 +168,6 @@ def test_periodic_simulation_eval_is_logged(tmp_path, method):
         assert policy.config.generic_description == "Pick up the object and place it in the correct area"
 
 
-def test_the_presets_task_entry_follows_the_datas_task(tmp_path, dataset):
-    from conceptact.sim.collect import collect_demonstrations
-    from conceptact.training.setup import open_datasets, resolve_policy_config
-
-    collect_demonstrations("sorting", tmp_path / "ds", configs=["cube-green-1"], video_codec="h264", progress=False)
-    sorting = open_datasets([str(tmp_path / "ds")])
-    lam = lambda datasets, **kw: resolve_policy_config("conceptact", "cpu", datasets, {}, **kw).concept_weight  # noqa: E731
-    assert lam(sorting) == 0.1  # TASK_PRESETS["cpu"]["sorting"]
-    assert lam(sorting, concept_classes=["color"]) == 0.1  # the task is read off every class, not the kept ones
-    own = open_datasets([str(dataset)])  # not a simulated task's data: the preset's own λ
-    assert resolve_policy_config("conceptact", "cpu", own, {"image_size": (32, 32)}).concept_weight == 0.05
-    assert resolve_policy_config("conceptact", "cpu", sorting, {"concept_weight": 0.3}).concept_weight == 0.3
-
-
 def test_learning_rate_schedules():
     from conceptact.training.trainer import lr_factor
 

@@ -32,8 +32,9 @@ from conceptact.workers import map_in_processes, worker_count
 # ConceptACT at 1.40 / 6 held out, 12 000 (≈ 2 passes, ≈ 43 min) brought it to 3.67 held out, 4.78 trained on.
 DEMO_STEPS = {"sorting": 5000, "ordering": 12000}
 # Demonstrations per training configuration, per task (docs/learning.md). Sorting: 40 configurations × 3 =
-# 120, with which ConceptACT at its sorting λ keeps its grasp while the concepts steer (P8: held-out grasp
-# 65 → 85 %, success 65 → 75 % against 80 demonstrations; ACT unchanged). Ordering: 54 × 2 = 108.
+# 120, with which ConceptACT's concept layer reads the held-out yellow rectangle's colour and the concepts
+# steer it (P13, P13′: 3 and 7 of 10 to B, held-out success 65 / 75 %, against 0 and 5 of 10 and 45 / 60 %
+# on 80; ACT unchanged, every yellow rectangle to A). Ordering: 54 × 2 = 108.
 DEMO_EPISODES_PER_CONFIG = {"sorting": 3, "ordering": 2}
 
 

@@ -9,7 +9,7 @@ from typing import Any
 
 from conceptact.concepts import ConceptClass, ConceptSchema
 from conceptact.policies.act import ACTConfig, ACTPolicy
-from conceptact.policies.act.configuration_act import PRESETS, TASK_PRESETS
+from conceptact.policies.act.configuration_act import PRESETS
 from conceptact.policies.common.concept_policy import ConceptPolicy
 from conceptact.policies.common.pretrained import CheckpointError, read_config
 from conceptact.policies.conceptact import ConceptACTPolicy
@@ -31,18 +31,15 @@ def _entry(method: str) -> tuple[type[ACTConfig], type[ACTPolicy]]:
     return POLICIES[method]
 
 
-def make_config(method: str, preset: str = "paper", task: str | None = None, **overrides: Any) -> ACTConfig:
-    """Config for ``method`` from a preset, the preset's entry for the simulated ``task`` the data comes from
-    (None: a dataset of one's own), then field overrides (e.g. ``concept_schema=...``).
-    """
+def make_config(method: str, preset: str = "paper", **overrides: Any) -> ACTConfig:
+    """Config for ``method`` from a preset plus field overrides (e.g. ``concept_schema=...``)."""
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; expected one of {sorted(PRESETS)}")
     config_cls, _ = _entry(method)
     # A preset may set method-specific fields (e.g. ConceptACT's); other methods skip those. Overrides are
     # not filtered, so a misspelt field still fails.
     known = {f.name for f in dataclasses.fields(config_cls)}
-    preset_values = {**PRESETS[preset], **TASK_PRESETS.get(preset, {}).get(task, {})}
-    values = {**{k: v for k, v in preset_values.items() if k in known}, **overrides}
+    values = {**{k: v for k, v in PRESETS[preset].items() if k in known}, **overrides}
     if int(overrides.get("n_action_steps", 1)) != 1 and "temporal_ensemble_coeff" not in overrides:
         values["temporal_ensemble_coeff"] = None  # chunk execution asked for: the preset's ensembling yields
     if method not in CONCEPT_METHODS:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from conceptact.concepts import ConceptSchema, simulated_task
 from conceptact.constants import ACTION, OBS_STATE, camera_name
 from conceptact.policies.common.pretrained import CheckpointError, load_tensors
 from conceptact.policies.common.processor import ACTProcessor
@@ -57,13 +56,10 @@ def load_lerobot_checkpoint(directory: str | Path, map_location: str = "cpu"):
         "cameras": tuple(camera_name(k) for k in cameras),
         "image_size": tuple(int(v) for v in inputs[cameras[0]]["shape"][-2:]),
     }
-    task = None
     if data.get("concept_schema"):
         derived["concept_schema"] = data["concept_schema"]
-        task = simulated_task(ConceptSchema.from_dict(data["concept_schema"]))  # as training resolved the preset
     try:
-        preset = data.get("preset", "paper")
-        config = make_config(method, preset, task=task, **{**derived, **(data.get("overrides") or {})})
+        config = make_config(method, data.get("preset", "paper"), **{**derived, **(data.get("overrides") or {})})
     except (TypeError, ValueError) as err:
         raise CheckpointError(f"{directory / 'config.json'}: not a valid {method} config ({err})") from err
     weights = {k[len(WEIGHTS_PREFIX) :]: v for k, v in load_tensors(directory / "model.safetensors").items()}

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from conceptact.concepts import ConceptSchema, simulated_task
+from conceptact.concepts import ConceptSchema
 from conceptact.constants import ACTION, OBS_STATE, camera_name
 from conceptact.data import EpisodeFrameDataset, LeRobotDataset, combined_stats, split_episodes
 from conceptact.policies import CONCEPT_METHODS, make_config
@@ -56,9 +56,7 @@ def resolve_policy_config(
     method's schema is the data's, or the ``concept_classes`` of it.
     """
     ds = datasets[0]
-    full = dataset_schema(datasets)
-    task = simulated_task(full)  # from every annotated class, whichever a run supervises
-    schema = select_classes(full, concept_classes, ds.root)
+    schema = select_classes(dataset_schema(datasets), concept_classes, ds.root)
     if method in CONCEPT_METHODS and schema is None:
         raise ValueError(
             f"method {method!r} trains on concept annotations, but {ds.root} has no "
@@ -75,11 +73,13 @@ def resolve_policy_config(
     }
     if schema is not None:
         derived["concept_schema"] = schema
-    if method == "lav-act" and "generic_description" not in overrides and task is not None:
-        from conceptact.sim.tasks import get_task  # the simulator's tasks name their own generic description
+    if method == "lav-act" and "generic_description" not in overrides:
+        task = simulated_task(schema)  # the simulator's tasks name their own generic description
+        if task is not None:
+            from conceptact.sim.tasks import get_task
 
-        derived["generic_description"] = get_task(task).generic_description
-    return make_config(method, preset, task=task, **{**derived, **overrides})
+            derived["generic_description"] = get_task(task).generic_description
+    return make_config(method, preset, **{**derived, **overrides})
 
 
 def select_classes(schema: ConceptSchema | None, names: list[str] | None, where) -> ConceptSchema | None:
@@ -90,6 +90,16 @@ def select_classes(schema: ConceptSchema | None, names: list[str] | None, where)
     if unknown:
         raise ValueError(f"concept_classes {unknown} are not annotated in {where}; its classes: {schema.names}")
     return ConceptSchema(tuple(c for c in schema.classes if c.name in names))
+
+
+def simulated_task(schema: ConceptSchema | None) -> str | None:
+    """The simulated task a dataset's concept classes belong to (sorting or ordering), or None."""
+    names = set(schema.names) if schema is not None else set()
+    if "ordering" in names:
+        return "ordering"
+    if "target" in names:
+        return "sorting"
+    return None
 
 
 def dataset_rule(datasets: list[LeRobotDataset], task: str) -> str | None:

@@ -15,7 +15,6 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from conceptact.concepts import simulated_task
 from conceptact.policies import load_policy, make_policy
 from conceptact.policies.common.pretrained import atomic_write_bytes
 from conceptact.seeding import set_seed
@@ -45,6 +44,7 @@ from conceptact.training.setup import (
     open_datasets,
     resolve_eval_target,
     resolve_policy_config,
+    simulated_task,
 )
 
 EVALS_DIR = "evals"  # RUN_DIR/evals/step_NNNNNNN.json: each periodic evaluation's full result

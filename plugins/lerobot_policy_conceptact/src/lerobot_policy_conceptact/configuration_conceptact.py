@@ -18,7 +18,7 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import FeatureType, NormalizationMode
 from lerobot.optim.optimizers import AdamWConfig
 
-from conceptact.concepts import ConceptSchema, simulated_task
+from conceptact.concepts import ConceptSchema
 from conceptact.constants import camera_name
 from conceptact.policies import make_config
 from conceptact.policies.act.configuration_act import ACTConfig
@@ -73,11 +73,9 @@ class _ConceptACTFamilyConfig(PreTrainedConfig):
         if images:
             derived["cameras"] = tuple(camera_name(k) for k in images)
             derived["image_size"] = tuple(int(v) for v in next(iter(images.values())).shape[-2:])
-        task = None
         if self.concept_schema:
             derived["concept_schema"] = ConceptSchema.from_dict(self.concept_schema)
-            task = simulated_task(derived["concept_schema"])  # the preset's entry for a simulated task's data
-        return make_config(self.method, self.preset, task=task, **{**derived, **self.overrides})
+        return make_config(self.method, self.preset, **{**derived, **self.overrides})
 
     # --- what LeRobot asks of a config ------------------------------------------------------------------
     @property

@@ -139,8 +139,9 @@ class ACTConfig:
 # - concept_proj_init=identity (ConceptACT): its concept layer starts as the plain encoder layer;
 # - concept_weight λ = 0.05 (concept methods; the paper's is 0.2): at a budget of a few thousand steps the
 #   concept loss competes with the action loss (ConceptACT, 5000 steps: held-out grasp 80 % at 0.05 against
-#   40 % at 0.2, validation L1 0.122 against 0.142). Ordering keeps it (0.1 lost 1.7 points of 6 held out,
-#   docs/learning.md O3), and so does a dataset of one's own; sorting has its own λ (TASK_PRESETS).
+#   40 % at 0.2, validation L1 0.122 against 0.142). On the sorting demo's 120 demonstrations it steers the
+#   held-out yellow rectangle as often as 0.1 over two seeds (10 against 12 of 20 to B) and grasps more
+#   (held-out 95 / 85 % against 85 / 70 %; docs/learning.md P8, P13); on ordering 0.1 lost 1.7 points (O3).
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "cpu": {
@@ -160,15 +161,4 @@ PRESETS: dict[str, dict[str, Any]] = {
         "concept_proj_init": "identity",
         "concept_weight": 0.05,
     },
-}
-
-# A preset's entries per simulated task, over PRESETS (the task is read off the data's concept classes:
-# concepts.simulated_task). `cpu`, sorting (docs/learning.md "Under prose", P7–P13):
-# - concept_weight λ = 0.1: at 0.05 the concept layer reads the held-out yellow rectangle's colour and target
-#   right and the actions still carry it to A (3 of 10 to B on 120 demonstrations); at 0.1 the concepts steer
-#   (7 and 5 of 10 to B over two seeds) for 10–25 points of held-out grasp; 0.2 steers no better and grasps
-#   worse. It pays with the sorting demo's 3 demonstrations per configuration (on 80, 0.1 grasped 65 %).
-TASK_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
-    "paper": {},
-    "cpu": {"sorting": {"concept_weight": 0.1}},
 }
