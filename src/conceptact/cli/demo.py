@@ -6,8 +6,13 @@ from __future__ import annotations
 def register(sub) -> None:
     p = sub.add_parser("demo", help="collect demos, train ACT and ConceptACT (cpu preset), evaluate, report")
     p.add_argument("--out", default="demo_output", help="output folder (its runs/ and report/ are replaced)")
-    p.add_argument("--steps", type=int, default=None, help="training steps per method")
-    p.add_argument("--episodes-per-config", type=int, default=None, help="demonstrations per training configuration")
+    p.add_argument("--steps", type=int, default=None, help="training steps per method (default: the task's)")
+    p.add_argument(
+        "--episodes-per-config",
+        type=int,
+        default=None,
+        help="demonstrations per training configuration (default: the task's, DEMO_EPISODES_PER_CONFIG)",
+    )
     p.add_argument("--methods", nargs="+", default=None, help="default: act conceptact")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--task", choices=("sorting", "ordering"), default="sorting", help="the benchmark task (sorting)")
