@@ -11,7 +11,7 @@ def register(sub) -> None:
         "--episodes-per-config",
         type=int,
         default=None,
-        help="demonstrations per training configuration (default: the task's, DEMO_EPISODES_PER_CONFIG)",
+        help="demonstrations per training configuration (default: the task's)",
     )
     p.add_argument("--methods", nargs="+", default=None, help="default: act conceptact")
     p.add_argument("--seed", type=int, default=0)
