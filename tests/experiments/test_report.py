@@ -6,8 +6,10 @@ import json
 import pytest
 
 from conceptact.cli.main import main
+from conceptact.experiments.paper_results import LAV_ACT_DEFAULT_MODE, paper_method, verdict
 from conceptact.experiments.report import write_report
 from conceptact.experiments.results_table import ResultsTable
+from conceptact.policies.lav_act.configuration_lav_act import LAVACTConfig
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 MAX_SCORE = {"sorting": 3, "ordering": 6}
@@ -198,7 +200,7 @@ def test_one_task_one_method_one_seed_without_config_or_val_loss(tmp_path):
         config=False,
     )
     report = write_report(tmp_path, reps=200)
-    assert report["methods"] == [{"name": "act", "policy": "act"}]
+    assert report["methods"] == [{"name": "act", "policy": "act", "paper_method": "act"}]
     assert report["probability_of_improvement"] == {"ordering": {}}
     assert report["optimality_gap"]["ordering"]["act"] == {"point": 0.5, "ci": [0.5, 0.5]}
     assert report["strata"]["learning_fraction"] == {"ordering": 0.5}
@@ -286,6 +288,56 @@ def test_the_paper_layout_five_methods_two_tasks(tmp_path):
     assert "| conceptact | > conceptact-heads |" in poi and "|  | > lav-act-specific |" in poi
     assert "| conceptact-heads | > act |" in poi and "> conceptact-lam0.2" not in poi
     assert "OG Task 1 (sorting)" in md and "| lav-act-generic |" in md.split("## Optimality gap")[1]
+
+
+def test_beside_the_paper_matches_methods_by_kind_and_says_where_verdicts_agree(tmp_path):
+    """Methods are matched to the paper's by policy and description mode, and each PoI cell says whether the
+    study's interval and the paper's fall on the same side of 0.5; the optimality gap is set beside Task 1's.
+    """
+    # ConceptACT > ACT and the LAV-ACTs everywhere (as the paper), ConceptACT-Heads > ACT (the paper: worse).
+    rank = {"conceptact": 0, "conceptact-lam0.2": 0, "conceptact-heads": 1, "act": 2}
+    methods = (*PAPER_METHODS[:3], ("lav-act-generic", "lav-act"), ("act", "act"))
+    config_methods = [{"name": m, "policy": p} for m, p in methods]
+    config_methods[3]["overrides"] = {"description_mode": "generic"}
+    make_sweep(
+        tmp_path,
+        lambda task, method, fraction, seed, step: 0.9 - 0.1 * rank.get(method, 3) + 0.01 * seed,
+        methods=methods,
+        seeds=(0, 1, 2),
+    )
+    (tmp_path / "sweep.json").write_text(json.dumps({"tasks": ["sorting", "ordering"], "methods": config_methods}))
+    report = write_report(tmp_path, reps=100)
+    assert [m["paper_method"] for m in report["methods"]] == [
+        "conceptact",
+        "conceptact",
+        "conceptact-heads",
+        "lav-act-generic",
+        "act",
+    ]
+    poi = {e["pair"]: e for e in report["paper"]["probability_of_improvement"]}
+    assert set(poi) == {f"{x} > {y}" for x, y in report["poi_pairs"]}
+    generic = poi["conceptact-lam0.2 > lav-act-generic"]
+    assert generic["paper_pair"] == "ConceptACT-Transformer > LAV-ACT Generic"
+    assert generic["ordering"]["paper"] == {"point": 0.83, "ci": [0.72, 0.92]}
+    assert all(generic[k]["ours_says"] == "better" and generic[k]["agrees"] for k in ("sorting", "ordering", "both"))
+    heads = poi["conceptact-heads > act"]
+    assert heads["sorting"]["paper_says"] == "worse" and heads["sorting"]["ours_says"] == "better"
+    assert heads["both"]["agrees"] is False
+    gap = {e["method"]: e for e in report["paper"]["optimality_gap"]}
+    assert set(gap) == {"conceptact", "conceptact-lam0.2", "conceptact-heads", "act"}  # LAV-ACT: not in the paper's
+    assert gap["act"]["paper"]["point"] == 0.549 and gap["act"]["task"] == "sorting"
+    assert gap["act"]["ours"] == report["optimality_gap"]["sorting"]["act"]
+    md = (tmp_path / "report" / "report.md").read_text().split("## Beside the paper")[1].split("## Aggregate")[0]
+    assert "| conceptact-heads > act | ConceptACT-Heads > ACT | Task 2 (ordering) |" in md
+    assert "**0.13 [0.04, 0.25]** | better (differs) | worse |" in md
+
+
+def test_paper_verdicts_and_identities():
+    assert [verdict(0.6, 0.51, 0.7), verdict(0.4, 0.3, 0.49), verdict(0.5, 0.5, 0.6)] == ["better", "worse", "unclear"]
+    assert paper_method("lav-act") == paper_method("lav-act", {"description_mode": "specific"}) == "lav-act-specific"
+    assert paper_method("lav-act", {"description_mode": "generic"}) == "lav-act-generic"
+    assert paper_method("conceptact", {"concept_weight": 0.2}) == "conceptact" and paper_method("mlp") is None
+    assert LAV_ACT_DEFAULT_MODE == LAVACTConfig().description_mode
 
 
 def test_per_object_results_pool_cells_and_skip_files_without_a_table(tmp_path):

@@ -27,6 +27,7 @@ import numpy as np
 from conceptact import stats
 from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments import report_plots
+from conceptact.experiments.paper_results import beside_the_paper, paper_method
 from conceptact.experiments.report_evals import concept_accuracy, final_evals, per_object_results
 from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
 from conceptact.experiments.sweep_config import cell_id
@@ -57,7 +58,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
     if reps < 1 or not 0.0 < confidence < 1.0:
         raise ValueError(f"reps={reps}, confidence={confidence}: reps must be >= 1 and confidence in (0, 1)")
     sweep_dir = Path(sweep_dir)
-    rows, tasks, methods = read_results(sweep_dir)
+    rows, tasks, methods, identities = read_results(sweep_dir)
     settings = {"reps": reps, "confidence": confidence, "seed": seed}
     learning_fraction = learning_fractions(rows, tasks)
     sample = score_arrays(rows, tasks, methods)
@@ -69,7 +70,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
     pairs = comparison_pairs(methods)
     report = {
         "tasks": tasks,
-        "methods": [{"name": m, "policy": p} for m, p in methods.items()],
+        "methods": [{"name": m, "policy": p, "paper_method": identities[m]} for m, p in methods.items()],
         "poi_pairs": [list(pair) for pair in pairs],
         "probability_of_improvement": poi_estimates(sample, pairs, **settings),
         **metric_estimates(learning, **settings),
@@ -94,6 +95,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         },
         "settings": settings,
     }
+    report["paper"] = beside_the_paper(report, identities)
     out = sweep_dir / REPORT_DIR
     report["plots"] = [p.name for p in _plots(report, rows, learning_fraction, out)]
     atomic_write_bytes(out / "report.json", (json.dumps(report, indent=2) + "\n").encode())
@@ -101,8 +103,9 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
     return report
 
 
-def read_results(sweep_dir: Path) -> tuple[list[dict], list[str], dict[str, str | None]]:
-    """(rows, tasks with results in sweep.json's order, {method: policy} in sweep.json's order).
+def read_results(sweep_dir: Path) -> tuple[list[dict], list[str], dict[str, str | None], dict[str, str | None]]:
+    """(rows, tasks with results in sweep.json's order, {method: policy} in sweep.json's order, {method: the
+    paper's method it is an instance of, or None}).
 
     Without sweep.json, or for names it does not list, the order of first appearance in the table.
     """
@@ -117,6 +120,7 @@ def read_results(sweep_dir: Path) -> tuple[list[dict], list[str], dict[str, str 
         config = json.loads(config_path.read_text()) if config_path.is_file() else {}
         listed = [m["name"] for m in config.get("methods", [])]
         policies = {m["name"]: m.get("policy") for m in config.get("methods", [])}
+        overrides = {m["name"]: dict(m.get("overrides") or {}) for m in config.get("methods", [])}
         listed_tasks = list(config.get("tasks", []))
     except (json.JSONDecodeError, UnicodeDecodeError, AttributeError, KeyError, TypeError) as err:
         raise ValueError(f"{config_path}: not a sweep config with tasks and methods[].name ({err!r})") from err
@@ -126,7 +130,9 @@ def read_results(sweep_dir: Path) -> tuple[list[dict], list[str], dict[str, str 
     seen = {r["method"] for r in rows}
     ok_tasks = {r["task"] for r in rows if r["status"] == OK}
     tasks = [t for t in dict.fromkeys(listed_tasks + [r["task"] for r in rows]) if t in ok_tasks]
-    return rows, tasks, {m: policies[m] for m in order if m in seen}
+    kept = [m for m in order if m in seen]
+    identities = {m: paper_method(policies[m], overrides.get(m)) for m in kept}
+    return rows, tasks, {m: policies[m] for m in kept}, identities
 
 
 def learning_fractions(rows: list[dict], tasks: list[str]) -> dict[str, float]:
@@ -341,6 +347,10 @@ def render_markdown(report: dict, sweep_dir: Path) -> str:
         "",
         _learning_table(report),
         "",
+        "## Beside the paper",
+        "",
+        _paper_tables(report),
+        "",
         "## Aggregate metrics (sample efficiency)",
         "",
         _aggregate_table(report),
@@ -384,6 +394,38 @@ def _learning_table(report: dict) -> str:
         cells = [_estimate(report["optimality_gap"].get(k, {}).get(m)) for k in keys]
         cells += [_estimate(report[name].get(total, {}).get(m)) for name in ("iqm", "mean")]
         lines.append(_row([m, *cells]))
+    return "\n".join(lines)
+
+
+def _paper_tables(report: dict) -> str:
+    """Each PoI pair and optimality gap the paper reports, this study's estimate next to the paper's."""
+    paper = report["paper"]
+    if not paper["probability_of_improvement"] and not paper["optimality_gap"]:
+        return "No method of this sweep is one the paper's tables report."
+    lines = [
+        "The paper's figures are from its tables (a real SO-100 arm; its own steps, fractions and seeds). A "
+        "probability of improvement *agrees* when both intervals say the same: above 0.5 (better), below "
+        "(worse), or across it (unclear).",
+    ]
+    if paper["probability_of_improvement"]:
+        lines += [
+            "",
+            *_header(["Pair", "The paper's pair", "Task", "This study", "Paper", "This study says", "Paper says"]),
+        ]
+    for entry in paper["probability_of_improvement"]:
+        for key in _keys(report):
+            if key in entry:
+                e = entry[key]
+                says = e["ours_says"] or "—"
+                if e["agrees"] is not None:
+                    says += " (agrees)" if e["agrees"] else " (differs)"
+                cells = [_estimate(e["ours"], poi=True), _estimate(e["paper"], poi=True), says, e["paper_says"]]
+                lines.append(_row([entry["pair"], entry["paper_pair"], _label(key), *cells]))
+    if paper["optimality_gap"]:
+        lines += ["", *_header(["Method", "The paper's method", "Task", "OG this study", "OG paper"])]
+        for e in paper["optimality_gap"]:
+            cells = [e["method"], e["paper_method"], _label(e["task"]), _estimate(e["ours"]), _estimate(e["paper"])]
+            lines.append(_row(cells))
     return "\n".join(lines)
 
 
