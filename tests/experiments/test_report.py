@@ -384,3 +384,29 @@ def test_a_method_run_on_one_task_only_is_compared_where_it_ran(tmp_path):
     assert "conceptact-lam0.2 > act" in poi["sorting"] and "conceptact-lam0.2 > act" not in poi["ordering"]
     assert poi["sorting"]["conceptact-lam0.2 > act"]["point"] == 1.0
     assert "conceptact > act" in poi["ordering"] and "conceptact-lam0.2" not in report["optimality_gap"]["ordering"]
+
+
+def test_cost_is_the_last_training_time_plus_every_evaluation_per_cell(tmp_path):
+    table = ResultsTable(tmp_path)
+    base = {
+        "task": "sorting",
+        "policy": "act",
+        "fraction": 1.0,
+        "status": "ok",
+        "max_score": 3,
+        "normalized_score": 0.5,
+    }
+    for seed, train in ((0, (100.0, 300.0)), (1, (200.0, 500.0))):
+        cell = cell_id("sorting", "act", 1.0, seed)
+        rows = [
+            {**base, "method": "act", "seed": seed, "step": step, "train_time_s": t, "eval_wall_time_s": 30.0}
+            for step, t in zip((100, 200), train)
+        ]
+        table.replace_cell(cell, rows[::-1])  # the last step's time counts, whatever the rows' order
+    table.replace_cell(cell_id("sorting", "act", 1.0, 2), [{**base, "method": "act", "seed": 2, "status": "failed"}])
+    report = write_report(tmp_path, reps=20)
+    cost = report["cost"]["sorting"]["act"]
+    assert cost["cells"] == 2 and cost["train_s"] == 400.0 and cost["eval_s"] == 60.0
+    assert cost["cell_hours"] == pytest.approx((800 + 120) / 3600)
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "| sorting | act | 2 | 6.7 min | 1.0 min | 0.26 |" in md

@@ -88,6 +88,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         + missing_evals
         + missing_objects,
         "failed_cells": failed,
+        "cost": cell_costs(rows, tasks, methods),
         "cells": {
             "finished": len({r["cell"] for r in rows if r["status"] == OK}),
             "failed": len(failed),
@@ -268,6 +269,34 @@ def failed_cells(rows: list[dict]) -> list[dict]:
     return [{"cell": r["cell"], "error": r["error"]} for r in rows if r["status"] == FAILED]
 
 
+def cell_costs(rows: list[dict], tasks: list[str], methods: Mapping[str, object]) -> dict:
+    """``{task: {method: {cells, train_s, eval_s, cell_hours}}}`` over finished cells: a cell's training time is
+    its last evaluation's ``train_time_s`` (cumulative), its evaluation time the sum of its evaluations'
+    ``eval_wall_time_s``; ``train_s`` / ``eval_s`` are means per cell, ``cell_hours`` the total of both.
+    """
+    per_cell: dict[str, dict] = {}
+    for r in rows:
+        if r["status"] != OK or r["train_time_s"] is None:
+            continue
+        c = per_cell.setdefault(r["cell"], {"task": r["task"], "method": r["method"], "step": -1, "eval": 0.0})
+        c["eval"] += r["eval_wall_time_s"] or 0.0
+        if r["step"] > c["step"]:
+            c["step"], c["train"] = r["step"], r["train_time_s"]
+    out: dict[str, dict] = {}
+    for task in tasks:
+        for method in methods:
+            cells = [c for c in per_cell.values() if c["task"] == task and c["method"] == method]
+            if cells:
+                train, evals = sum(c["train"] for c in cells), sum(c["eval"] for c in cells)
+                out.setdefault(task, {})[method] = {
+                    "cells": len(cells),
+                    "train_s": train / len(cells),
+                    "eval_s": evals / len(cells),
+                    "cell_hours": (train + evals) / 3600,
+                }
+    return out
+
+
 def _ok(rows: list[dict]) -> list[dict]:
     """Evaluations with a score (a null score is treated as a missing evaluation, never as NaN)."""
     return [r for r in rows if r["status"] == OK and r["normalized_score"] is not None]
@@ -363,6 +392,7 @@ def render_markdown(report: dict, sweep_dir: Path) -> str:
         "",
         _object_table(report),
     ]
+    lines += ["", "## Cost (finished cells, as measured)", "", _cost_table(report)]
     if report["excluded"]:
         lines += ["", "## Excluded", ""] + _excluded_lines(report["excluded"])
     if report["failed_cells"]:
@@ -470,6 +500,16 @@ def _object_table(report: dict) -> str:
                 lines.append(
                     _row([task, method, name, str(r["episodes"]), f"{grasp:.0%}", f"{success:.0%}", where or "-"])
                 )
+    return "\n".join(lines)
+
+
+def _cost_table(report: dict) -> str:
+    """Minutes per cell and the total, per task and method: what the study cost on the machine it ran on."""
+    lines = _header(["Task", "Method", "Cells", "Training per cell", "Evaluation per cell", "Cell-hours"])
+    for task, by_method in report["cost"].items():
+        for method, c in by_method.items():
+            times = [f"{c['train_s'] / 60:.1f} min", f"{c['eval_s'] / 60:.1f} min", f"{c['cell_hours']:.2f}"]
+            lines.append(_row([task, method, str(c["cells"]), *times]))
     return "\n".join(lines)
 
 
