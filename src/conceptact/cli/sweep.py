@@ -4,7 +4,7 @@
 2 cores: a small but real answer, ConceptACT against ACT on sorting), ``cpu-paper`` (the paper's comparison,
 both tasks and five methods, at this scale: ≈ 25 h on 2 cores), ``paper`` (the full study, GPU scale). Rerun
 the same command to continue an interrupted sweep (``--methods``/``--tasks``: part of it now, the rest
-later); then ``conceptact report DIR``.
+later; ``--status``: how far it is and the time left, safe beside a running sweep); then ``conceptact report DIR``.
 """
 
 from __future__ import annotations
@@ -33,6 +33,12 @@ def register(sub) -> None:
     p.add_argument("--cpus-per-cell", type=float, default=1.0, help="ray: CPUs each cell asks for")
     p.add_argument("--gpus-per-cell", type=float, default=0.0, help="ray: GPUs each cell asks for")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument(
+        "--status",
+        action="store_true",
+        help="say how far DIR has come and the time left (from its finished cells' cost); runs nothing",
+    )
+    p.add_argument("--json", action="store_true", help="with --status: print it as JSON")
     p.set_defaults(func=run)
 
 
@@ -42,6 +48,10 @@ def run(args) -> int:
     from conceptact.experiments.sweep_config import load_sweep
 
     sweep = load_sweep(args.sweep)
+    if args.json and not args.status:
+        raise ValueError("--json is for --status (a sweep's own output is its directory: conceptact report DIR)")
+    if args.status:
+        return _status(sweep, args)
     if args.executor == "ray":
         if args.workers is not None:
             raise ValueError("--workers is for --executor local; Ray places cells by --cpus-per-cell/--gpus-per-cell")
@@ -65,4 +75,15 @@ def run(args) -> int:
         print("rerun the same command to retry the failed cells")
         return 1
     print(f"next: conceptact report {args.out}")
+    return 0
+
+
+def _status(sweep, args) -> int:
+    import json
+
+    from conceptact.experiments.sweep_status import render_status, sweep_status
+    from conceptact.threads import available_cores
+
+    status = sweep_status(sweep, args.out, args.workers or available_cores())
+    print(json.dumps(status, indent=2) if args.json else render_status(status))
     return 0

@@ -31,6 +31,7 @@ from conceptact.experiments.paper_results import beside_the_paper, paper_method
 from conceptact.experiments.report_evals import concept_accuracy, final_evals, per_object_results
 from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
 from conceptact.experiments.sweep_config import cell_id
+from conceptact.experiments.sweep_status import cell_costs
 
 REPORT_DIR = "report"
 BOTH = "both"
@@ -88,7 +89,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         + missing_evals
         + missing_objects,
         "failed_cells": failed,
-        "cost": cell_costs(rows, tasks, methods),
+        "cost": cell_costs(rows, tasks, list(methods)),
         "cells": {
             "finished": len({r["cell"] for r in rows if r["status"] == OK}),
             "failed": len(failed),
@@ -267,34 +268,6 @@ def poi_estimates(view: View, pairs: list[tuple[str, str]], reps: int, confidenc
 
 def failed_cells(rows: list[dict]) -> list[dict]:
     return [{"cell": r["cell"], "error": r["error"]} for r in rows if r["status"] == FAILED]
-
-
-def cell_costs(rows: list[dict], tasks: list[str], methods: Mapping[str, object]) -> dict:
-    """``{task: {method: {cells, train_s, eval_s, cell_hours}}}`` over finished cells: a cell's training time is
-    its last evaluation's ``train_time_s`` (cumulative), its evaluation time the sum of its evaluations'
-    ``eval_wall_time_s``; ``train_s`` / ``eval_s`` are means per cell, ``cell_hours`` the total of both.
-    """
-    per_cell: dict[str, dict] = {}
-    for r in rows:
-        if r["status"] != OK or r["train_time_s"] is None:
-            continue
-        c = per_cell.setdefault(r["cell"], {"task": r["task"], "method": r["method"], "step": -1, "eval": 0.0})
-        c["eval"] += r["eval_wall_time_s"] or 0.0
-        if r["step"] > c["step"]:
-            c["step"], c["train"] = r["step"], r["train_time_s"]
-    out: dict[str, dict] = {}
-    for task in tasks:
-        for method in methods:
-            cells = [c for c in per_cell.values() if c["task"] == task and c["method"] == method]
-            if cells:
-                train, evals = sum(c["train"] for c in cells), sum(c["eval"] for c in cells)
-                out.setdefault(task, {})[method] = {
-                    "cells": len(cells),
-                    "train_s": train / len(cells),
-                    "eval_s": evals / len(cells),
-                    "cell_hours": (train + evals) / 3600,
-                }
-    return out
 
 
 def _ok(rows: list[dict]) -> list[dict]:

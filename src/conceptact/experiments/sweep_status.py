@@ -1,0 +1,155 @@
+"""``conceptact sweep FILE --out DIR --status``: how far a sweep directory has come and what the rest should
+cost, read from what the directory holds (the results table, each run's metrics log and last checkpoint).
+It starts nothing and writes nothing, so it is safe beside a running sweep.
+
+A cell is *finished* or *failed* as the table says, *started* when its run directory has logged a step (a
+rerun resumes it from its last checkpoint), else *not started*. The time left is estimated from the cost
+of the finished cells (training plus evaluations, as measured where they ran): per cell, the mean of its
+method's finished cells on that task, else of every method's there, scaled by the share of its steps still
+to train from its checkpoint. A task with no finished cell yet has no estimate, and says so.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
+from conceptact.experiments.sweep_config import SweepConfig
+
+FINISHED, STARTED, NOT_STARTED = "finished", "started", "not started"
+
+
+def cell_costs(rows: list[dict], tasks: Sequence[str], methods: Sequence[str]) -> dict:
+    """``{task: {method: {cells, train_s, eval_s, cell_hours}}}`` over finished cells: a cell's training time is
+    its last evaluation's ``train_time_s`` (cumulative), its evaluation time the sum of its evaluations'
+    ``eval_wall_time_s``; ``train_s`` / ``eval_s`` are means per cell, ``cell_hours`` the total of both.
+    """
+    per_cell: dict[str, dict] = {}
+    for r in rows:
+        if r["status"] != OK or r["train_time_s"] is None:
+            continue
+        c = per_cell.setdefault(r["cell"], {"task": r["task"], "method": r["method"], "step": -1, "eval": 0.0})
+        c["eval"] += r["eval_wall_time_s"] or 0.0
+        if r["step"] > c["step"]:
+            c["step"], c["train"] = r["step"], r["train_time_s"]
+    out: dict[str, dict] = {}
+    for task in tasks:
+        for method in methods:
+            cells = [c for c in per_cell.values() if c["task"] == task and c["method"] == method]
+            if cells:
+                train, evals = sum(c["train"] for c in cells), sum(c["eval"] for c in cells)
+                out.setdefault(task, {})[method] = {
+                    "cells": len(cells),
+                    "train_s": train / len(cells),
+                    "eval_s": evals / len(cells),
+                    "cell_hours": (train + evals) / 3600,
+                }
+    return out
+
+
+def sweep_status(sweep: SweepConfig, out: str | Path, workers: int) -> dict:
+    """Every cell's state, per task and method counts, and the cell-hours and hours (at ``workers``) left."""
+    out = Path(out)
+    table = ResultsTable(out / RESULTS_FILE)
+    rows = table.rows() if table.exists() else []
+    status = {r["cell"]: r["status"] for r in rows}  # a cell's rows share one status
+    names = [m.name for m in sweep.methods]
+    costs = cell_costs(rows, sweep.tasks, names)
+    cells, left, unknown = [], {}, set()
+    for cell in sweep.cells():
+        steps = sweep.task_settings(cell.task)["steps"]
+        run = out / "runs" / cell.id
+        entry = {"cell": cell.id, "task": cell.task, "method": cell.method.name, "steps": steps}
+        if status.get(cell.id) == OK:
+            cells.append({**entry, "state": FINISHED})
+            continue
+        step, checkpoint = _last_logged_step(run / "metrics.jsonl"), _checkpoint_step(run / "checkpoints" / "last")
+        state = FAILED if status.get(cell.id) == FAILED else STARTED if step is not None else NOT_STARTED
+        cells.append({**entry, "state": state, "step": step, "checkpoint": checkpoint})
+        cost = _cell_cost(costs.get(cell.task, {}), cell.method.name)
+        if cost is None:
+            unknown.add(cell.task)
+            continue
+        left[cell.task] = left.get(cell.task, 0.0) + cost * (1.0 - min(checkpoint or 0, steps) / steps)
+    counts: dict[str, dict[str, dict[str, int]]] = {}
+    for c in cells:
+        by_state = counts.setdefault(c["task"], {}).setdefault(c["method"], {})
+        by_state[c["state"]] = by_state.get(c["state"], 0) + 1
+    total = sum(left.values())
+    return {
+        "dir": str(out),
+        "sweep": sweep.name,
+        "cells": len(cells),
+        "states": {s: sum(c["state"] == s for c in cells) for s in (FINISHED, FAILED, STARTED, NOT_STARTED)},
+        "counts": counts,
+        "cost": costs,
+        "cell_hours_left": left,
+        "no_estimate": sorted(unknown),
+        "workers": workers,
+        "hours_left": total / workers if not unknown else None,
+        "hours_left_estimated": total / workers,
+        "in_progress": [c for c in cells if c["state"] in (STARTED, FAILED)],
+    }
+
+
+def render_status(status: Mapping) -> str:
+    """A few lines: the totals, a row per task and method, the cells under way, and the time left."""
+    s = status["states"]
+    lines = [
+        f"{status['dir']} ({status['sweep']}): {status['cells']} cells: {s[FINISHED]} finished, {s[FAILED]} failed, "
+        f"{s[STARTED]} started, {s[NOT_STARTED]} not started",
+        "",
+        f"{'task':<10} {'method':<22} {'finished':>9} {'per cell':>10}",
+    ]
+    for task, by_method in status["counts"].items():
+        for method, by_state in by_method.items():
+            n = sum(by_state.values())
+            cost = status["cost"].get(task, {}).get(method)
+            per_cell = f"{(cost['train_s'] + cost['eval_s']) / 60:.0f} min" if cost else "—"
+            lines.append(f"{task:<10} {method:<22} {by_state.get(FINISHED, 0):>4} / {n:<2} {per_cell:>10}")
+    if status["in_progress"]:
+        lines.append("")
+        for c in status["in_progress"]:
+            at = f"step {c['step']} of {c['steps']}" if c["step"] is not None else "no step logged"
+            resume = f"checkpoint {c['checkpoint']}" if c["checkpoint"] is not None else "no checkpoint: from step 0"
+            lines.append(f"{c['state']:<8} {c['cell']}: {at} ({resume})")
+    left = ", ".join(f"{t} {h:.1f}" for t, h in status["cell_hours_left"].items()) or "none"
+    lines += ["", f"left: {left} cell-hours"]
+    hours = f"≈ {status['hours_left_estimated']:.1f} h with {status['workers']} worker(s)"
+    if status["no_estimate"]:
+        hours += f", plus {', '.join(status['no_estimate'])} (no finished cell yet to estimate from)"
+    lines.append(hours)
+    return "\n".join(lines)
+
+
+def _cell_cost(costs: Mapping[str, dict], method: str) -> float | None:
+    if method in costs:
+        return costs[method]["cell_hours"] / costs[method]["cells"]
+    if costs:
+        return sum(c["cell_hours"] for c in costs.values()) / sum(c["cells"] for c in costs.values())
+    return None
+
+
+def _last_logged_step(path: Path) -> int | None:
+    """The step of the metrics log's last complete line (a line being written is skipped)."""
+    if not path.is_file():
+        return None
+    with path.open("rb") as f:
+        f.seek(0, 2)
+        f.seek(max(0, f.tell() - 65536))
+        tail = f.read().decode("utf-8", errors="replace").splitlines()
+    for line in reversed(tail):
+        try:
+            return int(json.loads(line)["step"])
+        except (ValueError, KeyError, TypeError):
+            continue
+    return None
+
+
+def _checkpoint_step(path: Path) -> int | None:
+    try:
+        return int(path.read_text().strip())
+    except (OSError, ValueError):
+        return None
