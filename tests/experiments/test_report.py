@@ -410,3 +410,16 @@ def test_cost_is_the_last_training_time_plus_every_evaluation_per_cell(tmp_path)
     assert cost["cell_hours"] == pytest.approx((800 + 120) / 3600)
     md = (tmp_path / "report" / "report.md").read_text()
     assert "| sorting | act | 2 | 6.7 min | 1.0 min | 0.26 |" in md
+
+
+def test_every_finished_cell_is_listed_with_its_score_at_each_step(sweep):
+    root, report = sweep
+    sorting = report["per_cell"]["sorting"]
+    assert sorting["steps"] == [100, 200]
+    assert [c["cell"] for c in sorting["cells"]][:3] == [cell_id("sorting", "conceptact", 1.0, s) for s in (0, 1, 2)]
+    assert {c["method"] for c in sorting["cells"][6:]} == {"act"}  # the sweep's method order, 1.0 before 0.5
+    gap = next(c for c in sorting["cells"] if c["cell"] == cell_id("sorting", "act", 0.5, 2))
+    assert gap["scores"] == [pytest.approx(0.22), None]
+    assert cell_id("ordering", "conceptact", 0.5, 1) not in [c["cell"] for c in report["per_cell"]["ordering"]["cells"]]
+    md = (root / "report" / "report.md").read_text().split("## Every finished cell")[1]
+    assert "| sorting/act/f0.50/s2 | 0.22 | — | — |" in md and "| sorting/conceptact/f1.00/s1 | 0.81 | 0.81 | — |" in md

@@ -90,6 +90,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         + missing_objects,
         "failed_cells": failed,
         "cost": cell_costs(rows, tasks, list(methods)),
+        "per_cell": per_cell_scores(rows, tasks, list(methods)),
         "cells": {
             "finished": len({r["cell"] for r in rows if r["status"] == OK}),
             "failed": len(failed),
@@ -270,6 +271,34 @@ def failed_cells(rows: list[dict]) -> list[dict]:
     return [{"cell": r["cell"], "error": r["error"]} for r in rows if r["status"] == FAILED]
 
 
+def per_cell_scores(rows: list[dict], tasks: list[str], methods: list[str]) -> dict:
+    """``{task: {"steps": [...], "cells": [{cell, task, method, fraction, seed, scores, train_s}]}}``:
+    every finished cell's normalised score at each evaluation, by method (the sweep's order), larger
+    fraction first, then the order the cells finished in.
+    """
+    cells: dict[str, dict] = {}
+    for r in _ok(rows):
+        c = cells.setdefault(
+            r["cell"],
+            {"cell": r["cell"], "task": r["task"], "method": r["method"], "fraction": r["fraction"], "seed": r["seed"]},
+        )
+        c.setdefault("scores", {})[r["step"]] = r["normalized_score"]
+        if r["train_time_s"] is not None and r["step"] >= max(c["scores"]):
+            c["train_s"] = r["train_time_s"]
+    rank = {m: i for i, m in enumerate(methods)}
+    out = {}
+    for task in tasks:
+        mine = sorted(
+            (c for c in cells.values() if c["task"] == task),
+            key=lambda c: (rank.get(c["method"], len(rank)), -c["fraction"]),
+        )
+        steps = sorted({step for c in mine for step in c["scores"]})
+        for c in mine:  # a list aligned with ``steps`` (None: not evaluated), not a dict: JSON keys are strings
+            c["scores"] = [c["scores"].get(step) for step in steps]
+        out[task] = {"steps": steps, "cells": [{"train_s": None, **c} for c in mine]}
+    return out
+
+
 def _ok(rows: list[dict]) -> list[dict]:
     """Evaluations with a score (a null score is treated as a missing evaluation, never as NaN)."""
     return [r for r in rows if r["status"] == OK and r["normalized_score"] is not None]
@@ -366,6 +395,7 @@ def render_markdown(report: dict, sweep_dir: Path) -> str:
         _object_table(report),
     ]
     lines += ["", "## Cost (finished cells, as measured)", "", _cost_table(report)]
+    lines += ["", "## Every finished cell (normalised held-out score at each evaluation)", "", _cell_table(report)]
     if report["excluded"]:
         lines += ["", "## Excluded", ""] + _excluded_lines(report["excluded"])
     if report["failed_cells"]:
@@ -484,6 +514,19 @@ def _cost_table(report: dict) -> str:
             times = [f"{c['train_s'] / 60:.1f} min", f"{c['eval_s'] / 60:.1f} min", f"{c['cell_hours']:.2f}"]
             lines.append(_row([task, method, str(c["cells"]), *times]))
     return "\n".join(lines)
+
+
+def _cell_table(report: dict) -> str:
+    """Per task, a row per finished cell: its score at each evaluation step and its training time."""
+    parts = []
+    for t in report["per_cell"].values():
+        lines = _header(["Cell", *(f"step {s}" for s in t["steps"]), "Training"])
+        for c in t["cells"]:
+            scores = [f"{x:.2f}" if x is not None else "—" for x in c["scores"]]
+            train = f"{c['train_s']:.0f} s" if c["train_s"] is not None else "—"
+            lines.append(_row([c["cell"], *scores, train]))
+        parts.append("\n".join(lines))
+    return "\n\n".join(parts)
 
 
 def _keys(report: dict) -> list[str]:
