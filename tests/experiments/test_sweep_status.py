@@ -113,3 +113,15 @@ def test_cli_status_prints_json_and_writes_nothing(sweep_dir, tmp_path, capsys):
     assert sorted(p.relative_to(sweep_dir) for p in sweep_dir.rglob("*")) == before  # no sweep.json, no datasets
     assert main(["sweep", str(sweep_file), "--out", str(sweep_dir), "--json"]) == 2
     assert "--json is for --status" in capsys.readouterr().err
+
+
+def test_a_directory_started_with_another_protocol_is_said_to_refuse_a_rerun(sweep_dir):
+    from conceptact.experiments.sweep import record_sweep
+
+    record_sweep(SweepConfig.from_dict(SWEEP), sweep_dir)
+    assert sweep_status(SweepConfig.from_dict(SWEEP), sweep_dir, workers=2)["refused"] is None
+    status = sweep_status(SweepConfig.from_dict({**SWEEP, "steps": 200}), sweep_dir, workers=2)
+    assert "steps differ" in status["refused"] and str(sweep_dir / "sweep.json") in status["refused"]
+    assert "a rerun of this sweep file would be refused:" in render_status(status)
+    grown = sweep_status(SweepConfig.from_dict({**SWEEP, "seeds": [0, 1, 2]}), sweep_dir, workers=2)
+    assert grown["refused"] is None and grown["cells"] == 12  # a grown grid is the same study

@@ -118,31 +118,49 @@ def record_sweep(sweep: SweepConfig, out: Path) -> None:
     """Write ``sweep.json``; a directory started with another protocol is refused, naming what differs."""
     path = out / SWEEP_FILE
     current = json.loads(json.dumps(sweep.to_dict()))  # tuples as lists: comparable with the saved JSON
-    if path.is_file():
-        try:
-            saved = json.loads(path.read_text())
-        except json.JSONDecodeError as err:
-            raise ValueError(f"{path}: not valid JSON ({err})") from err
-        if sorting_rule(saved) != sorting_rule(current):
-            raise ValueError(
-                f"{out} holds a sweep run under the sorting rule {sorting_rule(saved)!r} ({path}); this sweep "
-                f"asks for {sorting_rule(current)!r}: its cells would mix two rules. Choose another --out, or "
-                f"set [eval] rule = {sorting_rule(saved)!r} to continue that study"
-            )
-        saved = {**saved, "eval": {**(saved.get("eval") or {}), "rule": sorting_rule(saved)}}  # legacy: explicit
-        # A task's [per_task] entry belongs to that task: compared only for the tasks the directory has run.
-        ran = set(saved.get("tasks", []))
-        now = {**protocol(current), "per_task": {t: v for t, v in current.get("per_task", {}).items() if t in ran}}
-        before = protocol(saved)
-        before["per_task"] = {t: v for t, v in (saved.get("per_task") or {}).items() if t in ran}
-        differ = sorted(k for k in set(now) | set(before) if now.get(k) != before.get(k))
-        if differ:
-            raise ValueError(
-                f"{out} holds a sweep run with other settings ({', '.join(differ)} differ from {path}); "
-                "its results would not be comparable: choose another --out, or restore the sweep file"
-            )
+    saved = saved_sweep(path)
+    if saved is not None:
+        conflict = protocol_conflict(saved, current, out)
+        if conflict:
+            raise ValueError(conflict)
         current = _union_grid(saved, current)  # a grown grid (more seeds, methods) is the same study
     atomic_write_bytes(path, json.dumps(current, indent=2).encode())
+
+
+def protocol_conflict(saved: dict, current: dict, out: Path) -> str | None:
+    """Why ``current`` (a sweep's dict) may not continue the directory ``out`` whose sweep.json is ``saved``;
+    None when it may.
+    """
+    path = out / SWEEP_FILE
+    if sorting_rule(saved) != sorting_rule(current):
+        return (
+            f"{out} holds a sweep run under the sorting rule {sorting_rule(saved)!r} ({path}); this sweep "
+            f"asks for {sorting_rule(current)!r}: its cells would mix two rules. Choose another --out, or "
+            f"set [eval] rule = {sorting_rule(saved)!r} to continue that study"
+        )
+    saved = {**saved, "eval": {**(saved.get("eval") or {}), "rule": sorting_rule(saved)}}  # legacy: explicit
+    # A task's [per_task] entry belongs to that task: compared only for the tasks the directory has run.
+    ran = set(saved.get("tasks", []))
+    now = {**protocol(current), "per_task": {t: v for t, v in current.get("per_task", {}).items() if t in ran}}
+    before = protocol(saved)
+    before["per_task"] = {t: v for t, v in (saved.get("per_task") or {}).items() if t in ran}
+    differ = sorted(k for k in set(now) | set(before) if now.get(k) != before.get(k))
+    if differ:
+        return (
+            f"{out} holds a sweep run with other settings ({', '.join(differ)} differ from {path}); "
+            "its results would not be comparable: choose another --out, or restore the sweep file"
+        )
+    return None
+
+
+def saved_sweep(path: Path) -> dict | None:
+    """A directory's sweep.json as a dict (None when it has none); unreadable JSON is an error naming it."""
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not valid JSON ({err})") from err
 
 
 def _union_grid(saved: dict, current: dict) -> dict:

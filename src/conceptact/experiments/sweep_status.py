@@ -6,7 +6,9 @@ A cell is *finished* or *failed* as the table says, *started* when its run direc
 rerun resumes it from its last checkpoint), else *not started*. The time left is estimated from the cost
 of the finished cells (training plus evaluations, as measured where they ran): per cell, the mean of its
 method's finished cells on that task, else of every method's there, scaled by the share of its steps still
-to train from its checkpoint. A task with no finished cell yet has no estimate, and says so.
+to train from its checkpoint. A task with no finished cell yet has no estimate, and says so. When the
+directory was started with another protocol than the sweep file's, the status says that a rerun would be
+refused, and why.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
+from conceptact.experiments.sweep import SWEEP_FILE, protocol_conflict, saved_sweep
 from conceptact.experiments.sweep_config import SweepConfig
 
 FINISHED, STARTED, NOT_STARTED = "finished", "started", "not started"
@@ -81,6 +84,7 @@ def sweep_status(sweep: SweepConfig, out: str | Path, workers: int) -> dict:
     return {
         "dir": str(out),
         "sweep": sweep.name,
+        "refused": _refusal(sweep, out),
         "cells": len(cells),
         "states": {s: sum(c["state"] == s for c in cells) for s in (FINISHED, FAILED, STARTED, NOT_STARTED)},
         "counts": counts,
@@ -121,7 +125,15 @@ def render_status(status: Mapping) -> str:
     if status["no_estimate"]:
         hours += f", plus {', '.join(status['no_estimate'])} (no finished cell yet to estimate from)"
     lines.append(hours)
+    if status["refused"]:
+        lines += ["", f"a rerun of this sweep file would be refused: {status['refused']}"]
     return "\n".join(lines)
+
+
+def _refusal(sweep: SweepConfig, out: Path) -> str | None:
+    """Why rerunning this sweep on ``out`` would be refused (it was started with another protocol), or None."""
+    saved = saved_sweep(out / SWEEP_FILE)
+    return None if saved is None else protocol_conflict(saved, json.loads(json.dumps(sweep.to_dict())), out)
 
 
 def _cell_cost(costs: Mapping[str, dict], method: str) -> float | None:
