@@ -10,7 +10,7 @@ ConceptACT is compared with the paper's figure for its kind.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 Interval = tuple[float, float, float]  # point, low, high
 
@@ -80,13 +80,13 @@ def verdict(point: float, low: float, high: float) -> str:
     return "unclear"
 
 
-def beside_the_paper(report: Mapping, identities: Mapping[str, str | None]) -> dict:
+def beside_the_paper(report: Mapping, identities: Mapping[str, str | None], keys: Sequence[str]) -> dict:
     """The report's PoI and optimality-gap estimates next to the paper's, for every pair and method it has.
 
-    ``identities``: sweep method name → ``paper_method``. A PoI cell *agrees* when both intervals give the
-    same ``verdict``; a column the study has no estimate for (a task not run) is None on our side.
+    ``identities``: sweep method name → ``paper_method``; ``keys``: the report's columns (its tasks, and
+    ``both``). A PoI cell *agrees* when both intervals give the same ``verdict``; a column the study has no
+    estimate for (a task not run) is None on our side.
     """
-    keys = list(report["tasks"]) + (["both"] if len(report["tasks"]) > 1 else [])
     poi = []
     for x, y in report["poi_pairs"]:
         paper_pair = (identities.get(x), identities.get(y))

@@ -31,7 +31,7 @@ from conceptact.experiments.paper_results import beside_the_paper, paper_method
 from conceptact.experiments.report_evals import concept_accuracy, final_evals, per_object_results
 from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
 from conceptact.experiments.sweep_config import cell_id
-from conceptact.experiments.sweep_status import cell_costs
+from conceptact.experiments.sweep_status import cell_costs, cell_times
 
 REPORT_DIR = "report"
 BOTH = "both"
@@ -98,7 +98,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         },
         "settings": settings,
     }
-    report["paper"] = beside_the_paper(report, identities)
+    report["paper"] = beside_the_paper(report, identities, _keys(report))
     out = sweep_dir / REPORT_DIR
     report["plots"] = [p.name for p in _plots(report, rows, learning_fraction, out)]
     atomic_write_bytes(out / "report.json", (json.dumps(report, indent=2) + "\n").encode())
@@ -283,8 +283,7 @@ def per_cell_scores(rows: list[dict], tasks: list[str], methods: list[str]) -> d
             {"cell": r["cell"], "task": r["task"], "method": r["method"], "fraction": r["fraction"], "seed": r["seed"]},
         )
         c.setdefault("scores", {})[r["step"]] = r["normalized_score"]
-        if r["train_time_s"] is not None and r["step"] >= max(c["scores"]):
-            c["train_s"] = r["train_time_s"]
+    times = cell_times(rows)
     rank = {m: i for i, m in enumerate(methods)}
     out = {}
     for task in tasks:
@@ -295,7 +294,10 @@ def per_cell_scores(rows: list[dict], tasks: list[str], methods: list[str]) -> d
         steps = sorted({step for c in mine for step in c["scores"]})
         for c in mine:  # a list aligned with ``steps`` (None: not evaluated), not a dict: JSON keys are strings
             c["scores"] = [c["scores"].get(step) for step in steps]
-        out[task] = {"steps": steps, "cells": [{"train_s": None, **c} for c in mine]}
+        out[task] = {
+            "steps": steps,
+            "cells": [{"train_s": times[c["cell"]]["train"] if c["cell"] in times else None, **c} for c in mine],
+        }
     return out
 
 

@@ -24,10 +24,10 @@ from conceptact.experiments.sweep_config import SweepConfig
 FINISHED, STARTED, NOT_STARTED = "finished", "started", "not started"
 
 
-def cell_costs(rows: list[dict], tasks: Sequence[str], methods: Sequence[str]) -> dict:
-    """``{task: {method: {cells, train_s, eval_s, cell_hours}}}`` over finished cells: a cell's training time is
+def cell_times(rows: list[dict]) -> dict[str, dict]:
+    """``{cell: {task, method, step, train, eval}}`` over finished cells' evaluations: a cell's training time is
     its last evaluation's ``train_time_s`` (cumulative), its evaluation time the sum of its evaluations'
-    ``eval_wall_time_s``; ``train_s`` / ``eval_s`` are means per cell, ``cell_hours`` the total of both.
+    ``eval_wall_time_s``.
     """
     per_cell: dict[str, dict] = {}
     for r in rows:
@@ -37,6 +37,14 @@ def cell_costs(rows: list[dict], tasks: Sequence[str], methods: Sequence[str]) -
         c["eval"] += r["eval_wall_time_s"] or 0.0
         if r["step"] > c["step"]:
             c["step"], c["train"] = r["step"], r["train_time_s"]
+    return per_cell
+
+
+def cell_costs(rows: list[dict], tasks: Sequence[str], methods: Sequence[str]) -> dict:
+    """``{task: {method: {cells, train_s, eval_s, cell_hours}}}`` over finished cells (``cell_times``):
+    ``train_s`` / ``eval_s`` are means per cell, ``cell_hours`` the total of both.
+    """
+    per_cell = cell_times(rows)
     out: dict[str, dict] = {}
     for task in tasks:
         for method in methods:
