@@ -5,9 +5,13 @@
 both tasks and five methods, at this scale: ≈ 25 h on 2 cores), ``paper`` (the full study, GPU scale). Rerun
 the same command to continue an interrupted sweep (``--methods``/``--tasks``: part of it now, the rest
 later; ``--status``: how far it is and the time left, safe beside a running sweep); then ``conceptact report DIR``.
+``--export DEST`` copies DIR's finished cells, without their weights, into DEST: a sweep directory small enough
+to commit, that ``report`` reads and a sweep resumes from (again as the study goes on: it adds what is new).
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 # Listed here, not read from the package (that import costs seconds on every `conceptact --help`); a test
 # checks the list against the shipped files.
@@ -39,6 +43,12 @@ def register(sub) -> None:
         help="say how far DIR has come and the time left (from its finished cells' cost); runs nothing",
     )
     p.add_argument("--json", action="store_true", help="with --status: print it as JSON")
+    p.add_argument(
+        "--export",
+        type=Path,
+        metavar="DEST",
+        help="copy DIR's finished cells (tables, evaluations, logs; no checkpoints) into DEST; runs nothing",
+    )
     p.set_defaults(func=run)
 
 
@@ -50,8 +60,12 @@ def run(args) -> int:
     sweep = load_sweep(args.sweep)
     if args.json and not args.status:
         raise ValueError("--json is for --status (a sweep's own output is its directory: conceptact report DIR)")
+    if args.status and args.export:
+        raise ValueError("--status and --export are two different reads of DIR: ask for one at a time")
     if args.status:
         return _status(sweep, args)
+    if args.export:
+        return _export(args)
     if args.executor == "ray":
         if args.workers is not None:
             raise ValueError("--workers is for --executor local; Ray places cells by --cpus-per-cell/--gpus-per-cell")
@@ -86,4 +100,16 @@ def _status(sweep, args) -> int:
 
     status = sweep_status(sweep, args.out, args.workers or available_cores())
     print(json.dumps(status, indent=2) if args.json else render_status(status))
+    return 0
+
+
+def _export(args) -> int:
+    from conceptact.experiments.sweep_export import export_sweep
+
+    done = export_sweep(args.out, args.export)
+    print(
+        f"{args.export}: {done.cells} finished cells ({done.new} new, {done.updated} updated, {done.unchanged} "
+        f"unchanged from {args.out}; {done.kept} kept that {args.out} lacks)"
+    )
+    print(f"next: conceptact report {args.export}")
     return 0

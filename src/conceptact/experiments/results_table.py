@@ -110,10 +110,14 @@ class ResultsTable:
         stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
         new = [{**{name: None for name in SCHEMA.names}, **r, "cell": cell, "recorded_at": stamp} for r in rows]
         kept = [r for r in self.rows() if r["cell"] != cell]
+        self.write(kept + new, what=f"rows for {cell}")
+
+    def write(self, rows: list[dict], what: str = "rows") -> None:
+        """Replace the whole table with ``rows`` (each with every column), atomically."""
         try:
-            table = pa.Table.from_pylist(kept + new, schema=SCHEMA)
+            table = pa.Table.from_pylist(rows, schema=SCHEMA)
         except (pa.ArrowInvalid, pa.ArrowTypeError) as err:
-            raise ResultsTableError(f"{self.path}: rows for {cell} do not fit the results schema ({err})") from err
+            raise ResultsTableError(f"{self.path}: {what} do not fit the results schema ({err})") from err
         buffer = io.BytesIO()
         pq.write_table(table, buffer)
         atomic_write_bytes(self.path, buffer.getvalue())

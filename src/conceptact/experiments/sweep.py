@@ -123,7 +123,7 @@ def record_sweep(sweep: SweepConfig, out: Path) -> None:
         conflict = protocol_conflict(saved, current, out)
         if conflict:
             raise ValueError(conflict)
-        current = _union_grid(saved, current)  # a grown grid (more seeds, methods) is the same study
+        current = union_grid(saved, current)  # a grown grid (more seeds, methods) is the same study
     atomic_write_bytes(path, json.dumps(current, indent=2).encode())
 
 
@@ -138,19 +138,27 @@ def protocol_conflict(saved: dict, current: dict, out: Path) -> str | None:
             f"asks for {sorting_rule(current)!r}: its cells would mix two rules. Choose another --out, or "
             f"set [eval] rule = {sorting_rule(saved)!r} to continue that study"
         )
-    saved = {**saved, "eval": {**(saved.get("eval") or {}), "rule": sorting_rule(saved)}}  # legacy: explicit
-    # A task's [per_task] entry belongs to that task: compared only for the tasks the directory has run.
-    ran = set(saved.get("tasks", []))
-    now = {**protocol(current), "per_task": {t: v for t, v in current.get("per_task", {}).items() if t in ran}}
-    before = protocol(saved)
-    before["per_task"] = {t: v for t, v in (saved.get("per_task") or {}).items() if t in ran}
-    differ = sorted(k for k in set(now) | set(before) if now.get(k) != before.get(k))
+    differ = differing_settings(saved, current)
     if differ:
         return (
             f"{out} holds a sweep run with other settings ({', '.join(differ)} differ from {path}); "
             "its results would not be comparable: choose another --out, or restore the sweep file"
         )
     return None
+
+
+def differing_settings(saved: dict, current: dict) -> list[str]:
+    """The protocol's keys (sorting rule included) on which two sweeps' dicts differ: empty when the cells of
+    one may stand beside the other's. A grid that grew is the same study; a task's [per_task] entry counts
+    only for the tasks ``saved`` has run.
+    """
+    saved = {**saved, "eval": {**(saved.get("eval") or {}), "rule": sorting_rule(saved)}}  # legacy: explicit
+    current = {**current, "eval": {**(current.get("eval") or {}), "rule": sorting_rule(current)}}
+    ran = set(saved.get("tasks", []))
+    now = {**protocol(current), "per_task": {t: v for t, v in current.get("per_task", {}).items() if t in ran}}
+    before = protocol(saved)
+    before["per_task"] = {t: v for t, v in (saved.get("per_task") or {}).items() if t in ran}
+    return sorted(k for k in set(now) | set(before) if now.get(k) != before.get(k))
 
 
 def saved_sweep(path: Path) -> dict | None:
@@ -163,7 +171,7 @@ def saved_sweep(path: Path) -> dict | None:
         raise ValueError(f"{path}: not valid JSON ({err})") from err
 
 
-def _union_grid(saved: dict, current: dict) -> dict:
+def union_grid(saved: dict, current: dict) -> dict:
     merged = dict(current)
     merged["per_task"] = {**(saved.get("per_task") or {}), **current.get("per_task", {})}
     for name in GRID_FIELDS:
