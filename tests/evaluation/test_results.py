@@ -6,6 +6,7 @@ import torch
 from conceptact.concepts import ConceptClass, ConceptSchema
 from conceptact.evaluation import ConceptPrediction, EpisodeResult, EvalResult
 from conceptact.evaluation.episode import ConceptTracker
+from conceptact.evaluation.results import areas_in_order
 
 
 def _episode(i, config_id, score, grasped, concepts=None, first=None, **extra):
@@ -109,7 +110,7 @@ def test_per_object_table_hand_made():
     cube = rows["red cube"]
     assert cube["held_out"] and cube["episodes"] == 3
     assert cube["grasp_rate"] == 1.0 and cube["placed_rate"] == 2 / 3 and cube["success_rate"] == 1 / 3
-    assert cube["areas"] == {"A": 1, "B": 1, "None": 1}
+    assert list(cube["areas"].items()) == [("A", 1), ("B", 1), ("None", 1)]
     assert cube["first_query"] == {"color": {"red": 2, "green": 1}}
     assert cube["first_query_accuracy"] == {"color": 2 / 3} and cube["truth"] == {"color": "red"}
     assert not rows["green cube"]["held_out"] and rows["green cube"]["grasp_rate"] == 0.0
@@ -192,3 +193,7 @@ def test_position_rates_and_first_pick_from_ordering_outcomes():
     assert result.to_dict()["position_rates"] == result.position_rates()
     assert result.per_object()["s01"]["position_rates"] == {"bottom": 0.5, "middle": 0.5, "top": 0.0, "first_pick": 0.0}
     assert EvalResult("sorting", "eval", {}, [_episode(0, "a", 3, True, outcome={"area": "A"})]).position_rates() == {}
+
+
+def test_areas_read_in_one_order_whatever_the_episodes_order():
+    assert list(areas_in_order({"None": 2, "B": 1, "A": 4})) == ["A", "B", "None"]

@@ -356,7 +356,7 @@ def test_per_object_results_pool_cells_and_skip_files_without_a_table(tmp_path):
         "mean_score": 0.0,
         "areas": areas,
     }
-    write(cell_id("sorting", "conceptact", 1.0, 0), {"red cube": cube(5, 1.0, 0.8, {"A": 4, "B": 1})})
+    write(cell_id("sorting", "conceptact", 1.0, 0), {"red cube": cube(5, 1.0, 0.8, {"B": 1, "A": 4})})
     write(cell_id("sorting", "conceptact", 1.0, 1), {"red cube": cube(5, 0.6, 0.2, {"A": 1, "B": 2, "None": 2})})
     (root / "runs" / cell_id("sorting", "act", 1.0, 0)).mkdir(parents=True)
     write(cell_id("sorting", "act", 1.0, 1), {})  # an eval.json from before per-object tables
@@ -364,7 +364,7 @@ def test_per_object_results_pool_cells_and_skip_files_without_a_table(tmp_path):
     row = report["per_object"]["sorting"]["conceptact"]["red cube"]
     assert row["cells"] == 2 and row["episodes"] == 10
     assert row["grasp_rate"] == pytest.approx(0.8) and row["success_rate"] == pytest.approx(0.5)
-    assert row["areas"] == {"A": 5, "B": 3, "None": 2}
+    assert list(row["areas"].items()) == [("A", 5), ("B", 3), ("None", 2)]  # by area, not placed last
     assert "act" not in report["per_object"]["sorting"]
     skipped = {e["cell"]: e["reason"] for e in report["excluded"] if e["view"] == "per_object"}
     assert "no " in skipped[cell_id("sorting", "act", 1.0, 0)]

@@ -33,6 +33,13 @@ from typing import Any, Literal
 CURVE_BINS = 10  # tenths of an episode for concept_curve
 
 
+def areas_in_order(counts: dict[str, int]) -> dict[str, int]:
+    """Where objects ended (``{area: episodes}``) in a fixed order, the areas by name and ``None`` (not placed)
+    last, so that tables of different runs read alike.
+    """
+    return dict(sorted(counts.items(), key=lambda item: (item[0] == "None", item[0])))
+
+
 @dataclass
 class ConceptPrediction:
     """The policy's belief about one concept class at one query of an episode."""
@@ -182,7 +189,7 @@ class EvalResult:
             areas = [e.outcome["area"] for e in es if "area" in e.outcome]
             if areas:
                 row["placed_rate"] = _mean([float(a is not None) for a in areas])
-                row["areas"] = {str(a): areas.count(a) for a in dict.fromkeys(areas)}
+                row["areas"] = areas_in_order({str(a): areas.count(a) for a in set(areas)})
             if any("positions" in e.outcome for e in es):
                 row["position_rates"] = _position_rates(es)
             first: dict[str, dict[str, int]] = {}

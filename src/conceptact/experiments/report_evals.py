@@ -108,6 +108,8 @@ def per_object_results(
     ``position_rates`` pooled the same way; ``cells`` counts the cells). Cells whose eval.json has no
     per-object table (written before it existed) are listed as skipped.
     """
+    from conceptact.evaluation.results import areas_in_order  # (the evaluation package loads the simulator)
+
     pooled: dict[tuple[str, str], dict[str, dict]] = {}  # (task, method) -> object type -> sums
     skipped = []
     for e in evals:
@@ -146,7 +148,7 @@ def per_object_results(
                 row = {"held_out": acc["held_out"], "cells": acc["cells"], "episodes": n}
                 row.update({key: total / n for key, total in acc["sums"].items()})
                 if acc["areas"]:
-                    row["areas"] = acc["areas"]
+                    row["areas"] = areas_in_order(acc["areas"])
                 if acc["positions"]:
                     row["position_rates"] = {k: v / n for k, v in acc["positions"].items()}
                 out.setdefault(task, {}).setdefault(method, {})[name] = row
