@@ -17,6 +17,7 @@ from conceptact.experiments.sweep import cell_job, run_sweep
 from conceptact.experiments.sweep_config import PAPER_FRACTIONS, PAPER_SEEDS, SweepConfig, load_sweep, shipped_sweeps
 from conceptact.testing import TINY_POLICY
 from conceptact.training import train
+from conceptact.training.logger import read_metrics
 
 MICRO_POLICY = {**TINY_POLICY, "chunk_size": 4, "n_action_steps": 4}
 
@@ -33,6 +34,10 @@ def sorting_data(tmp_path_factory) -> Path:
 
 
 def micro(sorting_data, **changes) -> SweepConfig:
+    return SweepConfig.from_dict(micro_settings(sorting_data, **changes))
+
+
+def micro_settings(sorting_data, **changes) -> dict:
     values = dict(
         name="micro",
         tasks=["sorting"],
@@ -48,7 +53,7 @@ def micro(sorting_data, **changes) -> SweepConfig:
         policy=dict(MICRO_POLICY),
     )
     values.update(changes)
-    return SweepConfig.from_dict(values)
+    return values
 
 
 def _mtimes(run: Path) -> dict[str, int]:
@@ -348,3 +353,42 @@ def test_a_task_collects_its_own_number_of_demonstrations(tmp_path, monkeypatch,
 def test_per_task_errors_name_the_task_and_key(sorting_data, per_task, message):
     with pytest.raises(ValueError, match=message):
         micro(sorting_data, per_task=per_task)
+
+
+def _toml(value) -> str:
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + " }"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return json.dumps(value)  # strings, numbers and booleans are spelt alike in TOML
+
+
+def test_sigterm_keeps_each_running_cells_last_step_and_the_rerun_goes_on_from_there(tmp_path, sorting_data):
+    """What a session's end (or a scheduler's preemption) does to a sweep: SIGTERM to the driver stops its
+    workers, each keeping the step it was training in a checkpoint, so a rerun trains nothing twice.
+    """
+    settings = micro_settings(sorting_data, name="stop", steps=400, eval_every=200)
+    sweep_file = tmp_path / "stop.toml"
+    sweep_file.write_text("".join(f"{k} = {_toml(v)}\n" for k, v in settings.items()))
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "conceptact.cli.main", "sweep", str(sweep_file), "--out", str(out), "--workers", "2"]
+    proc = subprocess.Popen([*cmd, "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    runs = [out / "runs" / c.id for c in SweepConfig.from_dict(settings).cells()]
+    try:
+        deadline = time.monotonic() + 300
+        while not all((r / "metrics.jsonl").is_file() and read_metrics(r) for r in runs):  # both training
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "the cells did not start training in 5 minutes"
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=60) == 128 + signal.SIGTERM
+    finally:
+        proc.kill()
+    for run in runs:
+        step = int((run / "checkpoints" / "last").read_text())
+        assert step >= max(r["step"] for r in read_metrics(run)) > 0  # kept where it stopped: nothing lost
+    assert main(["sweep", str(sweep_file), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
+    for run in runs:
+        logged = [r["step"] for r in read_metrics(run) if r["split"] == "train"]
+        assert logged == sorted(set(logged)) and logged[-1] == 400  # each step logged once: none trained twice
+    assert sorted(r["step"] for r in ResultsTable(out).rows()) == [200, 200, 400, 400]

@@ -46,7 +46,15 @@ def read_training_data(policy_dir: Path) -> dict | None:
         raise CheckpointError(f"{path}: not valid JSON ({err})") from err
 
 
-def save_checkpoint(run_dir: Path, step: int, policy, optimizer, scheduler, training_data: dict | None = None) -> Path:
+def save_checkpoint(
+    run_dir: Path,
+    step: int,
+    policy,
+    optimizer,
+    scheduler,
+    training_data: dict | None = None,
+    train_time_s: float | None = None,
+) -> Path:
     root = run_dir / "checkpoints"
     root.mkdir(parents=True, exist_ok=True)
     final = root / f"{step:07d}"
@@ -61,6 +69,7 @@ def save_checkpoint(run_dir: Path, step: int, policy, optimizer, scheduler, trai
                 "optimizer": optimizer.state_dict(),
                 "scheduler": scheduler.state_dict(),
                 "rng": rng_state(),
+                **({} if train_time_s is None else {"train_time_s": train_time_s}),  # a resumed run's time axis
             },
             tmp / STATE_FILE,
         )

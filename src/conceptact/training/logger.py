@@ -33,6 +33,11 @@ class MetricsLogger:
                 if isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v)):
                     self._tb.add_scalar(f"{split}/{k}", v, step)
 
+    def flush(self) -> None:
+        """Everything logged so far on disk (the JSONL file is flushed at each record; TensorBoard buffers)."""
+        if self.enabled and self._tb is not None:
+            self._tb.flush()
+
     def close(self) -> None:
         if self.enabled:
             self._file.close()

@@ -46,6 +46,7 @@ from conceptact.training.setup import (
     resolve_policy_config,
     simulated_task,
 )
+from conceptact.training.stopping import StopRequest
 
 EVALS_DIR = "evals"  # RUN_DIR/evals/step_NNNNNNN.json: each periodic evaluation's full result
 
@@ -117,32 +118,46 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
     )
     tic, window = time.perf_counter(), 0
     batches = iter(loader)
-    for step in range(start, cfg.steps):
-        step_start = time.perf_counter()
-        policy.training_step = step  # steps done before this update: a λ schedule reads it
-        metrics = average_metrics(train_step(model, policy, optimizer, scheduler, next(batches), cfg, device), info)
-        train_time += time.perf_counter() - step_start  # the x-axis of learning curves: no eval, no saving
-        done = step + 1
-        window += cfg.batch_size
-        bar.update(1)
-        if done % cfg.log_every == 0 or done == cfg.steps:
-            rate = window / max(time.perf_counter() - tic, 1e-9)
-            tic, window = time.perf_counter(), 0
-            lrs = {f"lr/{g.get('name', i)}": g["lr"] for i, g in enumerate(optimizer.param_groups)}
-            logger.log(done, "train", {**metrics, **lrs, "samples_per_s": rate, "train_time_s": train_time})
-            bar.set_postfix(loss=f"{metrics['loss']:.3f}", samples_s=f"{rate:.1f}")
-        if data.val is not None and (done % cfg.val_every == 0 or done == cfg.steps):
-            logger.log(done, "val", {**validate(policy, data.val, cfg, device), "train_time_s": train_time})
-        if cfg.eval_every and (done % cfg.eval_every == 0 or done == cfg.steps) and info.is_main:
-            summary = evaluate_in_sim(policy, cfg, data, run_dir / EVALS_DIR / f"step_{done:07d}.json")
-            logger.log(done, "eval", {**summary, "train_time_s": train_time})
-            tic = time.perf_counter()  # the throughput window measures training only
-        if done % cfg.save_every == 0 or done == cfg.steps:
-            if info.is_main:
-                ckpt = save_checkpoint(run_dir, done, policy, optimizer, scheduler, training_data(cfg))
-                if cfg.keep_checkpoints:
-                    prune_checkpoints(run_dir, cfg.keep_checkpoints)
-            barrier(info)
+
+    def save(done: int) -> Path | None:
+        if info.is_main:
+            path = save_checkpoint(run_dir, done, policy, optimizer, scheduler, training_data(cfg), train_time)
+            if cfg.keep_checkpoints:
+                prune_checkpoints(run_dir, cfg.keep_checkpoints)
+        barrier(info)
+        return path if info.is_main else None
+
+    with StopRequest(enabled=not info.enabled) as stop:
+        for step in range(start, cfg.steps):
+            with stop.deferred():  # a stop asked for now waits for the step to be kept
+                step_start = time.perf_counter()
+                policy.training_step = step  # steps done before this update: a λ schedule reads it
+                metrics = train_step(model, policy, optimizer, scheduler, next(batches), cfg, device)
+                metrics = average_metrics(metrics, info)
+                train_time += time.perf_counter() - step_start  # the x-axis of learning curves: no eval, no saving
+                done = step + 1
+                window += cfg.batch_size
+                bar.update(1)
+                if done % cfg.log_every == 0 or done == cfg.steps:
+                    rate = window / max(time.perf_counter() - tic, 1e-9)
+                    tic, window = time.perf_counter(), 0
+                    lrs = {f"lr/{g.get('name', i)}": g["lr"] for i, g in enumerate(optimizer.param_groups)}
+                    logger.log(done, "train", {**metrics, **lrs, "samples_per_s": rate, "train_time_s": train_time})
+                    bar.set_postfix(loss=f"{metrics['loss']:.3f}", samples_s=f"{rate:.1f}")
+                if data.val is not None and (done % cfg.val_every == 0 or done == cfg.steps):
+                    logger.log(done, "val", {**validate(policy, data.val, cfg, device), "train_time_s": train_time})
+                if cfg.eval_every and (done % cfg.eval_every == 0 or done == cfg.steps) and info.is_main:
+                    with stop.not_deferred():  # minutes of rollouts: a stop now stops them at once, as before
+                        summary = evaluate_in_sim(policy, cfg, data, run_dir / EVALS_DIR / f"step_{done:07d}.json")
+                    logger.log(done, "eval", {**summary, "train_time_s": train_time})
+                    tic = time.perf_counter()  # the throughput window measures training only
+                if done % cfg.save_every == 0 or done == cfg.steps:
+                    ckpt = save(done)
+            if stop.requested:  # asked to stop during this step: keep it, then stop as asked
+                if ckpt is None or ckpt.name != f"{done:07d}":
+                    ckpt = save(done)
+                logger.flush()
+                stop.deliver()
     bar.close()
     logger.close()
     return TrainResult(run_dir, cfg.steps, metrics, rate, ckpt or last_checkpoint(run_dir))
@@ -267,7 +282,7 @@ def _prepare_run_dir(run_dir: Path, cfg: TrainConfig, policy_config, data) -> No
     _drop_evals_after(run_dir, -1)  # from an attempt killed before its first checkpoint
 
 
-def _restore(run_dir: Path, policy, optimizer, scheduler) -> int:
+def _restore(run_dir: Path, policy, optimizer, scheduler) -> tuple[int, float]:
     path = last_checkpoint(run_dir)
     saved = load_policy(path / POLICY_DIR)
     policy.load_state_dict(saved.state_dict())
@@ -278,7 +293,8 @@ def _restore(run_dir: Path, policy, optimizer, scheduler) -> int:
     set_rng_state(state["rng"])
     step = int(state["step"])
     _drop_evals_after(run_dir, step)
-    return step, _truncate_metrics(run_dir / METRICS_FILE, step)
+    logged = _truncate_metrics(run_dir / METRICS_FILE, step)
+    return step, float(state.get("train_time_s", logged))  # checkpoints before it had the log's figure only
 
 
 def _drop_evals_after(run_dir: Path, step: int) -> None:
