@@ -55,16 +55,16 @@ def test_xavier_only_on_transformer_layers_embeddings_stay_standard_normal(metho
     model = tiny_policy(method, chunk_size=100, n_action_steps=100, dim_model=64).model
     # Queries: nn.Embedding's N(0, 1), as ACT/LeRobot leave them (Xavier would give std ≈ 0.14 here).
     assert 0.9 < float(model.query_pos.weight.detach().std()) < 1.1
-    w = model.encoder.layers[0].ff.net[0].weight  # (ff, D): Xavier-uniform, so its bound is the Xavier bound
+    w = model.encoder.layers[0].ff.net[0].weight.detach()  # (ff, D): Xavier-uniform, so its bound is the Xavier bound
     assert float(w.abs().max()) <= _xavier_bound(w) + 1e-6
     assert float(w.abs().max()) > 0.9 * _xavier_bound(w)
-    w = model.decoder.layers[0].ff.net[0].weight
+    w = model.decoder.layers[0].ff.net[0].weight.detach()
     assert float(w.abs().max()) > 0.9 * _xavier_bound(w)
     # Input projections keep PyTorch's default (Kaiming-uniform, bound 1/sqrt(fan_in)), not Xavier.
-    w = model.state_proj.weight  # (D, 6)
+    w = model.state_proj.weight.detach()  # (D, 6)
     assert float(w.abs().max()) <= 1 / math.sqrt(w.shape[1]) + 1e-6
     if method == "conceptact":
-        w = model.concept_layer.proj.weight  # the concept layer is part of the encoder: Xavier
+        w = model.concept_layer.proj.weight.detach()  # the concept layer is part of the encoder: Xavier
         assert float(w.abs().max()) > 0.9 * _xavier_bound(w)
 
 
