@@ -67,13 +67,8 @@ def export_sweep(out: str | Path, dest: str | Path) -> ExportSummary:
             unchanged += 1
     atomic_write_bytes(dest / SWEEP_FILE, json.dumps(study, indent=2).encode())
     ResultsTable(dest).write(kept_rows + rows)
-    return ExportSummary(
-        cells=len(cells) + len({r["cell"] for r in kept_rows}),
-        new=new,
-        updated=updated,
-        unchanged=unchanged,
-        kept=len({r["cell"] for r in kept_rows}),
-    )
+    kept = len({r["cell"] for r in kept_rows})
+    return ExportSummary(cells=len(cells) + kept, new=new, updated=updated, unchanged=unchanged, kept=kept)
 
 
 def _refuse_another_study(earlier: dict, study: dict, out: Path, dest: Path) -> None:

@@ -120,12 +120,13 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
     batches = iter(loader)
 
     def save(done: int) -> Path | None:
+        path = None
         if info.is_main:
             path = save_checkpoint(run_dir, done, policy, optimizer, scheduler, training_data(cfg), train_time)
             if cfg.keep_checkpoints:
                 prune_checkpoints(run_dir, cfg.keep_checkpoints)
         barrier(info)
-        return path if info.is_main else None
+        return path
 
     with StopRequest(enabled=not info.enabled) as stop:
         for step in range(start, cfg.steps):
@@ -151,10 +152,11 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
                         summary = evaluate_in_sim(policy, cfg, data, run_dir / EVALS_DIR / f"step_{done:07d}.json")
                     logger.log(done, "eval", {**summary, "train_time_s": train_time})
                     tic = time.perf_counter()  # the throughput window measures training only
-                if done % cfg.save_every == 0 or done == cfg.steps:
+                saved = done % cfg.save_every == 0 or done == cfg.steps
+                if saved:
                     ckpt = save(done)
             if stop.requested:  # asked to stop during this step: keep it, then stop as asked
-                if ckpt is None or ckpt.name != f"{done:07d}":
+                if not saved:
                     ckpt = save(done)
                 logger.flush()
                 stop.deliver()
