@@ -105,7 +105,7 @@ def test_dropout_preserves_the_mean_and_routes_gradients_through_kept_entries():
     y = dropout(x, 0.1)
     kept = y != 0
     assert abs(float(y.detach().mean()) - 2.0) < 0.01
-    assert torch.allclose(y[kept], y[kept][0]) and float(y[kept][0]) == pytest.approx(2.0 / 0.9, rel=1e-4)
+    assert torch.allclose(y[kept], y[kept][0]) and float(y[kept][0].detach()) == pytest.approx(2.0 / 0.9, rel=1e-4)
     y.sum().backward()
     assert torch.equal(x.grad != 0, kept)
 
