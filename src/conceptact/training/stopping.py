@@ -3,13 +3,14 @@ from a sweep's driver, Ctrl-C), so that ``--resume`` continues from the very ste
 from its last periodic checkpoint: up to ``save_every`` steps (an ordering cell of the ``cpu-paper`` study:
 3000 steps, ≈ 11 min) are no longer trained twice.
 
-A signal that arrives while a step is trained, logged, validated or saved is deferred: the step completes
-(with the evaluation due at it, if one is: a run resumed past it would skip it), the trainer saves a
-checkpoint, and the signal is then delivered to whatever handled it before (the CLI's, which raises; the
-default, which ends the process), so every caller sees the stop it saw before. A signal during an
-evaluation's rollouts (minutes), or a second one while the first waits, is delivered at once, as it was.
-Signals the process ignores stay ignored. Handlers can only be installed from the main thread; elsewhere (and
-in multi-process training, whose ranks must stop at the same step) nothing is deferred.
+A signal that arrives while a step is trained, logged, validated or saved is deferred: the step completes,
+the trainer saves a checkpoint, and the signal is then delivered to whatever handled it before (the CLI's,
+which raises; the default, which ends the process), so every caller sees the stop it saw before. A signal
+during an evaluation's rollouts (minutes) interrupts them (``Interrupted`` unwinds them, closing their
+environments); the trainer keeps the step without that evaluation, which a resumed run runs first. A second
+signal while the first waits is delivered at once. Signals the process ignores stay ignored. Handlers can
+only be installed from the main thread; elsewhere (and in multi-process training, whose ranks must stop at the
+same step) nothing is deferred.
 """
 
 from __future__ import annotations
@@ -19,6 +20,13 @@ import signal
 import threading
 
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
+DELIVER, DEFER, INTERRUPT = "deliver", "defer", "interrupt"  # what a first signal does, by stretch
+
+
+class Interrupted(BaseException):
+    """Raised by a stop inside ``stop.interrupting()``; a BaseException, as KeyboardInterrupt, so that no
+    ``except Exception`` on the way swallows it. The signal waits (``requested``) for the caller to deliver it.
+    """
 
 
 class StopRequest:
@@ -30,7 +38,7 @@ class StopRequest:
         self.enabled = enabled and threading.current_thread() is threading.main_thread()
         self.signum: int | None = None  # the signal waiting for the step to end
         self._previous: dict[int, object] = {}
-        self._deferring = False
+        self._mode = DELIVER
 
     @property
     def requested(self) -> bool:
@@ -53,22 +61,22 @@ class StopRequest:
     @contextlib.contextmanager
     def deferred(self):
         """A stop asked for inside waits (``requested``) for the caller to act on it."""
-        with self._deferring_set(True):
+        with self._mode_set(DEFER):
             yield
 
     @contextlib.contextmanager
-    def not_deferred(self):
-        """Inside ``deferred``: a stretch that a stop interrupts at once (an evaluation's minutes of rollouts)."""
-        with self._deferring_set(False):
+    def interrupting(self):
+        """A stretch that a stop cuts short by raising ``Interrupted`` (an evaluation's minutes of rollouts)."""
+        with self._mode_set(INTERRUPT):
             yield
 
     @contextlib.contextmanager
-    def _deferring_set(self, value: bool):
-        before, self._deferring = self._deferring, value
+    def _mode_set(self, mode: str):
+        before, self._mode = self._mode, mode
         try:
             yield
         finally:
-            self._deferring = before
+            self._mode = before
 
     def deliver(self) -> None:
         """Hand the waiting signal to its previous handler (which raises or ends the process, as it would have)."""
@@ -82,8 +90,9 @@ class StopRequest:
             signal.signal(signum, self._handle)
 
     def _handle(self, signum, frame) -> None:
-        if self._deferring and self.signum is None:
-            self.signum = signum
+        first, self.signum = self.signum is None, signum
+        if first and self._mode == DEFER:
             return
-        self.signum = signum
+        if first and self._mode == INTERRUPT:
+            raise Interrupted(signum)
         self.deliver()

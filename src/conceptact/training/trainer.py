@@ -23,6 +23,7 @@ from conceptact.training.checkpoint import (
     last_checkpoint,
     load_training_state,
     prune_checkpoints,
+    rng_state,
     save_checkpoint,
     set_rng_state,
 )
@@ -46,7 +47,7 @@ from conceptact.training.setup import (
     resolve_policy_config,
     simulated_task,
 )
-from conceptact.training.stopping import StopRequest
+from conceptact.training.stopping import Interrupted, StopRequest
 
 EVALS_DIR = "evals"  # RUN_DIR/evals/step_NNNNNNN.json: each periodic evaluation's full result
 
@@ -89,10 +90,11 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
     policy = make_policy(policy_config, data.stats).to(device)
     optimizer = make_optimizer(policy, device)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, partial(lr_factor, cfg=cfg))
-    start, train_time = 0, 0.0
+    start, train_time, pending = 0, 0.0, False
     if resume:
         start, train_time = _restore(run_dir, policy, optimizer, scheduler)
-        if start >= cfg.steps:
+        pending = info.is_main and eval_due(cfg, start) and not eval_path(run_dir, start).is_file()
+        if start >= cfg.steps and not pending:
             last = [r for r in read_metrics(run_dir) if r["split"] == "train"]
             metrics = last[-1] if last else {}
             rate = float(metrics.get("samples_per_s", 0.0))
@@ -119,6 +121,26 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
     tic, window = time.perf_counter(), 0
     batches = iter(loader)
 
+    # evaluate() and stop_if_asked() run inside ``with StopRequest() as stop`` below
+    def evaluate(done: int) -> bool:
+        """The evaluation due at ``done``; False if a stop cut its rollouts short or came before them (a resumed
+        run runs them first).
+        """
+        nonlocal tic
+        if stop.requested:
+            return False
+        before = rng_state()
+        try:
+            with stop.interrupting():
+                result = evaluate_in_sim(policy, cfg, data)
+        except Interrupted:
+            set_rng_state(before)  # as the uninterrupted run's at this point, for the rerun after the resume
+            return False
+        atomic_write_bytes(eval_path(run_dir, done), json.dumps(result.to_dict(), indent=2).encode())
+        logger.log(done, "eval", {**result.summary(), "wall_time_s": result.wall_time_s, "train_time_s": train_time})
+        tic = time.perf_counter()  # the throughput window measures training only
+        return True
+
     def save(done: int) -> Path | None:
         path = None
         if info.is_main:
@@ -128,7 +150,25 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
         barrier(info)
         return path
 
+    def stop_if_asked(done: int, evaluated: bool, saved: bool) -> None:
+        """Asked to stop during step ``done``: keep it, then stop as asked. A previous handler that lets the run
+        go on gets the evaluation that the stop cut short run again.
+        """
+        nonlocal ckpt
+        while stop.requested:
+            if not saved:
+                ckpt, saved = save(done), True
+            logger.flush()
+            stop.deliver()
+            if not evaluated:
+                with stop.deferred():
+                    evaluated = evaluate(done)
+
     with StopRequest(enabled=not info.enabled) as stop:
+        if pending:  # stopped during the rollouts at its checkpoint's step: they come first
+            with stop.deferred():
+                evaluated = evaluate(start)
+            stop_if_asked(start, evaluated, saved=True)
         for step in range(start, cfg.steps):
             with stop.deferred():  # a stop asked for now waits for the step to be kept
                 step_start = time.perf_counter()
@@ -147,19 +187,11 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
                     bar.set_postfix(loss=f"{metrics['loss']:.3f}", samples_s=f"{rate:.1f}")
                 if data.val is not None and (done % cfg.val_every == 0 or done == cfg.steps):
                     logger.log(done, "val", {**validate(policy, data.val, cfg, device), "train_time_s": train_time})
-                if cfg.eval_every and (done % cfg.eval_every == 0 or done == cfg.steps) and info.is_main:
-                    with stop.not_deferred():  # minutes of rollouts: a stop now stops them at once, as before
-                        summary = evaluate_in_sim(policy, cfg, data, run_dir / EVALS_DIR / f"step_{done:07d}.json")
-                    logger.log(done, "eval", {**summary, "train_time_s": train_time})
-                    tic = time.perf_counter()  # the throughput window measures training only
-                saved = done % cfg.save_every == 0 or done == cfg.steps
+                evaluated = not (eval_due(cfg, done) and info.is_main) or evaluate(done)
+                saved = evaluated and (done % cfg.save_every == 0 or done == cfg.steps)
                 if saved:
                     ckpt = save(done)
-            if stop.requested:  # asked to stop during this step: keep it, then stop as asked
-                if not saved:
-                    ckpt = save(done)
-                logger.flush()
-                stop.deliver()
+            stop_if_asked(done, evaluated, saved)
     bar.close()
     logger.close()
     return TrainResult(run_dir, cfg.steps, metrics, rate, ckpt or last_checkpoint(run_dir))
@@ -239,18 +271,26 @@ def validate(policy, dataset, cfg: TrainConfig, device: torch.device) -> dict:
     return {k: v / batches for k, v in sums.items()}
 
 
-def evaluate_in_sim(policy, cfg: TrainConfig, data, path: Path | None = None) -> dict:
-    """One periodic evaluation per ``cfg.eval``; its full result (every episode) is written to ``path``."""
+def eval_due(cfg: TrainConfig, done: int) -> bool:
+    return bool(cfg.eval_every) and done > 0 and (done % cfg.eval_every == 0 or done == cfg.steps)
+
+
+def eval_path(run_dir: Path, done: int) -> Path:
+    """Where the evaluation at ``done`` keeps every episode's result; its absence at a checkpoint's step where
+    one was due means a stop cut it short.
+    """
+    return run_dir / EVALS_DIR / f"step_{done:07d}.json"
+
+
+def evaluate_in_sim(policy, cfg: TrainConfig, data):
+    """One periodic evaluation per ``cfg.eval`` (an ``EvalResult``)."""
     from conceptact.evaluation import evaluate_policy
 
     config = cfg.eval.replace(
         task=cfg.eval.task or infer_task(data.schema),
         seed=cfg.seed if cfg.eval.seed is None else cfg.eval.seed,
     )
-    result = evaluate_policy(policy, config, progress=False)
-    if path is not None:
-        atomic_write_bytes(path, json.dumps(result.to_dict(), indent=2).encode())
-    return {**result.summary(), "wall_time_s": result.wall_time_s}
+    return evaluate_policy(policy, config, progress=False)
 
 
 def training_data(cfg: TrainConfig) -> dict:
