@@ -22,18 +22,27 @@ Curves = Mapping[str, Mapping[float, Sequence[float]]]  # {method: {x (fraction 
 
 
 def plot_score_vs_fraction(scores: Curves, task: str, path: Path) -> Path:
-    """Final-step normalised score against data fraction: mean over seeds, band from min to max."""
-    fig, ax = plt.subplots(figsize=(5.0, 3.6))
+    """Final-step normalised score against data fraction: mean over seeds, a bar from min to max. Methods are
+    set slightly apart along x so that six of them at two fractions stay readable.
+    """
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    fractions = sorted({f for by_fraction in scores.values() for f in by_fraction})
+    span = (fractions[-1] - fractions[0]) if len(fractions) > 1 else 1.0
+    step = 0.025 * span
     for i, (method, by_fraction) in enumerate(scores.items()):
         x, values = _sorted(by_fraction)
-        ax.plot(x, [np.mean(v) for v in values], marker="o", color=f"C{i}", label=method)
-        ax.fill_between(x, [min(v) for v in values], [max(v) for v in values], color=f"C{i}", alpha=0.2)
-    ax.set_title(f"{task}: final-step score\n(line: mean over seeds; band: min–max)", fontsize=10)
+        shift = (i - (len(scores) - 1) / 2) * step
+        mean = np.array([np.mean(v) for v in values])
+        low, high = mean - [min(v) for v in values], [max(v) for v in values] - mean
+        low, high = np.maximum(low, 0.0), np.maximum(high, 0.0)  # a mean of equal values can round past them
+        ax.errorbar([f + shift for f in x], mean, yerr=[low, high], marker="o", capsize=3, color=f"C{i}", label=method)
+    ax.set_title(f"{task}: final-step score\n(mean over seeds; bar: min–max)", fontsize=10)
     ax.set_xlabel("data fraction")
+    ax.set_xticks(fractions)
     ax.set_ylabel("normalised score")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     return _save(fig, path)
 
 
@@ -42,7 +51,7 @@ def plot_learning(score: Curves, val_loss: Curves, task: str, fraction: float, p
     panels = [(score, "normalised score")]
     if any(val_loss.values()):
         panels.insert(0, (val_loss, "validation loss"))
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.0 * len(panels), 3.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.0 * len(panels) + 1.6, 3.6), squeeze=False)
     colors = {method: f"C{i}" for i, method in enumerate(score)}  # one colour per method on both panels
     for ax, (curves, label) in zip(axes[0], panels):
         for method, by_step in curves.items():
@@ -58,7 +67,7 @@ def plot_learning(score: Curves, val_loss: Curves, task: str, fraction: float, p
         ax.set_xlabel("step")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-        ax.legend()
+    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)  # one legend: the colours are shared
     fig.suptitle(f"{task}, data fraction {fraction:g}: mean ± std over seeds")
     return _save(fig, path)
 
