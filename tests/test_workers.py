@@ -160,3 +160,33 @@ def test_workers_stop_with_a_parent_that_is_killed(tmp_path):
         assert [pid for pid in pids if alive(pid)] == []
     finally:
         parent.kill()
+
+
+def _bar_then_sigterm(x: int) -> int:
+    import signal
+
+    from tqdm import tqdm
+
+    with tqdm(total=1, disable=True):  # a training run's bar (disabled in a sweep's workers, made all the same)
+        os.kill(os.getpid(), signal.SIGTERM)  # a stopped sweep's worker: it dies of the signal
+    return x
+
+
+_STOPPED = """
+from conceptact.workers import each_in_processes
+from tests.test_workers import _bar_then_sigterm
+print(dict(each_in_processes(_bar_then_sigterm, [0, 1], workers=2, died=lambda i, err: str(err))))
+"""
+
+
+def test_workers_ended_by_a_signal_leave_no_semaphore_for_the_tracker_to_warn_about():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    done = subprocess.run(
+        [sys.executable, "-c", _STOPPED], cwd=Path(__file__).resolve().parents[1], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.count("was killed by SIGTERM") == 2  # both died of the signal, as a stopped sweep's do
+    assert "leaked semaphore" not in done.stderr, done.stderr[-2000:]

@@ -127,7 +127,7 @@ def each_in_processes(
 
 
 def _run_job(conn, fn: Callable, x, parent: int) -> None:
-    _die_with_parent(parent)
+    _start_worker(parent)
     _reply(conn, fn, x)
     conn.close()
 
@@ -222,7 +222,7 @@ def _died(process, job: int) -> WorkerDied:
 
 def _serve(conn, fn: Callable, parent: int) -> None:
     """A persistent worker: ``(i, x)`` in, ``fn(x)``'s reply out, until the parent closes the pipe."""
-    _die_with_parent(parent)
+    _start_worker(parent)
     while True:
         try:
             _, x = conn.recv()
@@ -231,8 +231,24 @@ def _serve(conn, fn: Callable, parent: int) -> None:
         _reply(conn, fn, x)
 
 
+def _start_worker(parent: int) -> None:
+    _die_with_parent(parent)
+    _progress_bars_lock_threads_only()
+
+
+def _progress_bars_lock_threads_only() -> None:
+    """The default lock of tqdm's bars is a multiprocessing semaphore, made at a process's first bar. A worker
+    that a signal ends (a stopped sweep's: it keeps its step, then dies of the signal) never releases it, and at
+    shutdown the resource tracker warns of each one ("leaked semaphore objects"). A worker's bars need a lock
+    between its own threads only.
+    """
+    from tqdm import tqdm
+
+    tqdm.set_lock(threading.RLock())
+
+
 def _die_with_parent(parent: int) -> None:
-    """Run in each worker as it starts: a thread that ends the worker once its parent process is gone.
+    """A thread that ends the worker once its parent process is gone.
 
     Not ``prctl(PR_SET_PDEATHSIG)``: that signal follows the parent *thread* that started the worker, so a
     worker started from a short-lived thread (as ``multiprocessing.Pool`` starts its replacements) would be
