@@ -33,15 +33,15 @@ def raising_sigterm():
     signal.signal(signal.SIGTERM, before)
 
 
-def signal_during_step(monkeypatch, at_call: int, times: int = 1):
-    """Make the ``at_call``-th optimiser step of the next run receive SIGTERM ``times`` times while it runs."""
+def signal_during_step(monkeypatch, at_call: int, times: int = 1, signum: int = signal.SIGTERM):
+    """Make the ``at_call``-th optimiser step of the next run receive ``signum`` ``times`` times while it runs."""
     real, calls = trainer_module.train_step, []
 
     def step(*args, **kwargs):
         calls.append(1)
         if len(calls) == at_call:
             for _ in range(times):
-                signal.raise_signal(signal.SIGTERM)
+                signal.raise_signal(signum)
         return real(*args, **kwargs)
 
     monkeypatch.setattr(trainer_module, "train_step", step)
@@ -203,16 +203,31 @@ def test_an_ignored_signal_stays_ignored(dataset, tmp_path, monkeypatch):
         signal.signal(signal.SIGTERM, before)
 
 
-def test_the_cli_stops_with_its_exit_code_after_the_checkpoint(dataset, tmp_path, monkeypatch):
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])  # a scheduler's stop; Ctrl-C
+def test_the_cli_stops_with_its_exit_code_after_the_checkpoint_and_says_how_to_go_on(
+    dataset, tmp_path, monkeypatch, capsys, signum
+):
     from conceptact.cli.main import main
 
     run = tmp_path / "run"
-    train(tiny_config(dataset, run, steps=3))
-    signal_during_step(monkeypatch, at_call=2)  # the resumed run's second step: step 5
+    from conceptact.evaluation import EvalConfig
+
+    train(tiny_config(dataset, run, steps=3, eval_every=5, eval=EvalConfig(task="sorting")))  # evaluated after 5
+    signal_during_step(monkeypatch, at_call=2, signum=signum)  # the resumed run's second step: step 5
+    fake_evals(monkeypatch)
     with pytest.raises(SystemExit) as stopped:
         main(["train", "--resume", str(run), "--steps", "6"])
-    assert stopped.value.code == 128 + signal.SIGTERM  # what `conceptact train` exits with on SIGTERM
+    assert stopped.value.code == 128 + signum  # 143 on SIGTERM, 130 on Ctrl-C (no traceback)
     assert last(run) == "0000005"
+    said = capsys.readouterr().err
+    assert f"stopped at step 5, kept in {run / 'checkpoints' / '0000005'}" in said
+    assert f"continue with: conceptact train --resume {run}" in said
+    assert "the evaluation at step 5 that the stop cut short runs first" in said  # left for the resume
+
+    from conceptact.cli.train import stopped_at
+
+    never_saved = tiny_config(dataset, tmp_path / "new")  # a second signal during the first step
+    assert stopped_at(never_saved).startswith(f"stopped before the first checkpoint of {tmp_path / 'new'}")
 
 
 SUBPROCESS = """

@@ -7,6 +7,8 @@ Unknown ``--key=value`` arguments are config overrides: ``--policy.chunk_size=50
 
 from __future__ import annotations
 
+import signal
+import sys
 from pathlib import Path
 
 
@@ -64,7 +66,16 @@ def run(args) -> int:
         raise ValueError("policy overrides can't change a saved policy config (--config/--resume)")
     if not cfg.datasets:
         raise ValueError("no dataset given: pass --dataset DIR (one or more)")
-    result = train(cfg, resume=bool(args.resume), policy_config_dict=policy_dict)
+    from conceptact.cli.main import Terminated
+
+    try:
+        result = train(cfg, resume=bool(args.resume), policy_config_dict=policy_dict)
+    except KeyboardInterrupt:  # Ctrl-C: the trainer kept the step; say where it is, without a traceback
+        print(stopped_at(cfg), file=sys.stderr)
+        raise SystemExit(128 + signal.SIGINT) from None
+    except Terminated:  # SIGTERM, after the trainer kept the step
+        print(stopped_at(cfg), file=sys.stderr)
+        raise
     if result.already_complete:
         print(
             f"{result.run_dir}: already complete at {result.step} steps ({result.checkpoint}); "
@@ -77,3 +88,19 @@ def run(args) -> int:
         f"(loss {m.get('loss', float('nan')):.4f}, {result.samples_per_s:.1f} samples/s)"
     )
     return 0
+
+
+def stopped_at(cfg) -> str:
+    """Where a stopped run can go on from: its last checkpoint, and the command that resumes it."""
+    from conceptact.training.checkpoint import CheckpointError, last_checkpoint
+    from conceptact.training.trainer import eval_due, eval_path
+
+    run = Path(cfg.out)
+    try:
+        checkpoint = last_checkpoint(run)
+    except CheckpointError:
+        return f"stopped before the first checkpoint of {run}: nothing to resume; run the same command to start again"
+    step = int(checkpoint.name)
+    cut = eval_due(cfg, step) and not eval_path(run, step).is_file()
+    then = f" (the evaluation at step {step} that the stop cut short runs first)" if cut else ""
+    return f"stopped at step {step}, kept in {checkpoint}; continue with: conceptact train --resume {run}{then}"
