@@ -382,8 +382,11 @@ def test_sigterm_keeps_each_running_cells_last_step_and_the_rerun_goes_on_from_t
             time.sleep(0.2)
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=60) == 128 + signal.SIGTERM
+        said = proc.stderr.read().decode()
     finally:
         proc.kill()
+    assert f"{out}: stopped." in said and "run the same command to go on" in said
+    assert "Traceback" not in said and "leaked semaphore" not in said, said[-2000:]
     for run in runs:
         step = int((run / "checkpoints" / "last").read_text())
         assert step >= max(r["step"] for r in read_metrics(run)) > 0  # kept where it stopped: nothing lost
