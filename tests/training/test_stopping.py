@@ -208,24 +208,26 @@ def test_the_cli_stops_with_its_exit_code_after_the_checkpoint_and_says_how_to_g
     dataset, tmp_path, monkeypatch, capsys, signum
 ):
     from conceptact.cli.main import main
-
-    run = tmp_path / "run"
+    from conceptact.cli.train import stopped_at
     from conceptact.evaluation import EvalConfig
 
+    run = tmp_path / "run"
     train(tiny_config(dataset, run, steps=3, eval_every=5, eval=EvalConfig(task="sorting")))  # evaluated after 5
     signal_during_step(monkeypatch, at_call=2, signum=signum)  # the resumed run's second step: step 5
     fake_evals(monkeypatch)
-    with pytest.raises(SystemExit) as stopped:
-        main(["train", "--resume", str(run), "--steps", "6"])
+    # Python's own Ctrl-C handler, whatever this process inherited (a shell's background job ignores SIGINT)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(SystemExit) as stopped:
+            main(["train", "--resume", str(run), "--steps", "6"])
+    finally:
+        signal.signal(signal.SIGINT, before)
     assert stopped.value.code == 128 + signum  # 143 on SIGTERM, 130 on Ctrl-C (no traceback)
     assert last(run) == "0000005"
     said = capsys.readouterr().err
     assert f"stopped at step 5, kept in {run / 'checkpoints' / '0000005'}" in said
     assert f"continue with: conceptact train --resume {run}" in said
     assert "the evaluation at step 5 that the stop cut short runs first" in said  # left for the resume
-
-    from conceptact.cli.train import stopped_at
-
     never_saved = tiny_config(dataset, tmp_path / "new")  # a second signal during the first step
     assert stopped_at(never_saved).startswith(f"stopped before the first checkpoint of {tmp_path / 'new'}")
 
