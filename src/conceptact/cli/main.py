@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import signal
 import sys
@@ -72,6 +73,21 @@ class Terminated(SystemExit):
 
 def _stop(signum, frame) -> None:
     raise Terminated(128 + signum)
+
+
+@contextlib.contextmanager
+def saying_where_stopped(message):
+    """Ctrl-C or SIGTERM inside: print ``message()`` (where the work stands, how to go on) to stderr, then exit
+    with 128 + the signal (130, 143), without a traceback.
+    """
+    try:
+        yield
+    except KeyboardInterrupt:
+        print(message(), file=sys.stderr)
+        raise SystemExit(128 + signal.SIGINT) from None
+    except Terminated:
+        print(message(), file=sys.stderr)
+        raise
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -11,8 +11,6 @@ to commit, that ``report`` reads and a sweep resumes from (again as the study go
 
 from __future__ import annotations
 
-import signal
-import sys
 from pathlib import Path
 
 # Listed here, not read from the package (that import costs seconds on every `conceptact --help`); a test
@@ -76,21 +74,17 @@ def run(args) -> int:
         )
     else:
         executor = make_executor("local", workers=args.workers)
-    from conceptact.cli.main import Terminated
+    from conceptact.cli.main import saying_where_stopped
 
-    try:
+    stopped = (
+        f"{args.out}: stopped. Its finished cells are in its table, and a cell under way resumes from its last "
+        "checkpoint (with local workers, the step it stopped at): run the same command to go on; --status "
+        "says where each cell is"
+    )
+    with saying_where_stopped(lambda: stopped):  # Ctrl-C, or SIGTERM from a scheduler or a session's end
         summary = run_sweep(
             sweep, args.out, executor, progress=not args.no_progress, methods=args.methods, tasks=args.tasks
         )
-    except (KeyboardInterrupt, Terminated) as stop:  # Ctrl-C, or SIGTERM from a scheduler or a session's end
-        print(
-            f"{args.out}: stopped. Its finished cells are in its table, and a cell under way resumes from its last "
-            "checkpoint (with local workers, the step it stopped at): run the same command to go on; --status "
-            "says where each cell is",
-            file=sys.stderr,
-        )
-        code = 128 + signal.SIGINT if isinstance(stop, KeyboardInterrupt) else stop.code
-        raise SystemExit(code) from None
     later = f", {summary.left} left for a run without --methods/--tasks" if summary.left else ""
     print(
         f"{args.out}: {summary.skipped + summary.finished}/{summary.cells} cells finished "

@@ -7,8 +7,6 @@ Unknown ``--key=value`` arguments are config overrides: ``--policy.chunk_size=50
 
 from __future__ import annotations
 
-import signal
-import sys
 from pathlib import Path
 
 
@@ -66,16 +64,10 @@ def run(args) -> int:
         raise ValueError("policy overrides can't change a saved policy config (--config/--resume)")
     if not cfg.datasets:
         raise ValueError("no dataset given: pass --dataset DIR (one or more)")
-    from conceptact.cli.main import Terminated
+    from conceptact.cli.main import saying_where_stopped
 
-    try:
+    with saying_where_stopped(lambda: stopped_at(cfg)):  # the trainer kept the step it was stopped in
         result = train(cfg, resume=bool(args.resume), policy_config_dict=policy_dict)
-    except KeyboardInterrupt:  # Ctrl-C: the trainer kept the step; say where it is, without a traceback
-        print(stopped_at(cfg), file=sys.stderr)
-        raise SystemExit(128 + signal.SIGINT) from None
-    except Terminated:  # SIGTERM, after the trainer kept the step
-        print(stopped_at(cfg), file=sys.stderr)
-        raise
     if result.already_complete:
         print(
             f"{result.run_dir}: already complete at {result.step} steps ({result.checkpoint}); "
