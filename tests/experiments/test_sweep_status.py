@@ -38,10 +38,20 @@ def finished(table, cell, train_s, eval_s):
     table.replace_cell(cell, rows)
 
 
-def started(out, cell, step, checkpoint=None, torn_line=False):
+def started(out, cell, step, checkpoint=None, torn_line=False, s_per_step=None, evals=()):
+    """A run under way: a training row every 10 steps (with ``train_time_s`` when ``s_per_step`` is given), an
+    evaluation file per (step, seconds) in ``evals``.
+    """
     run = out / "runs" / cell
     run.mkdir(parents=True)
-    lines = "".join(json.dumps({"step": s, "split": "train", "l1_loss": 0.1}) + "\n" for s in range(10, step + 1, 10))
+    rows = [{"step": s, "split": "train", "l1_loss": 0.1} for s in range(10, step + 1, 10)]
+    if s_per_step is not None:
+        rows = [{**r, "train_time_s": r["step"] * s_per_step} for r in rows]
+    for at, wall in evals:
+        (run / "evals").mkdir(exist_ok=True)
+        (run / "evals" / f"step_{at:07d}.json").write_text(json.dumps({"mean_score": 0.0, "wall_time_s": wall}))
+        rows.insert(at // 10, {"step": at, "split": "eval", "normalized_score": 0.0})
+    lines = "".join(json.dumps(r) + "\n" for r in rows)
     (run / "metrics.jsonl").write_text(lines + ('{"step": 99' if torn_line else ""))
     if checkpoint is not None:
         (run / "checkpoints").mkdir()
@@ -83,7 +93,47 @@ def test_states_costs_and_the_time_left(sweep_dir):
     assert "sorting    act                       2 / 2      16 min" in text  # (11 + 22) / 2 = 16.5
     assert "started  sorting/conceptact/f1.00/s1: step 70 of 100 (checkpoint 50)" in text
     assert "failed   ordering/act/f1.00/s0: no step logged (no checkpoint: from step 0)" in text
-    assert "plus ordering (no finished cell yet to estimate from)" in text
+    assert "plus ordering (no finished cell or cell under way to estimate from)" in text
+
+
+def test_a_task_with_no_finished_cell_is_estimated_from_its_cells_under_way(sweep_dir):
+    # ordering (400 steps, evaluated every 200): act s1 at step 250 at 2 s a step, its evaluation at 200 took
+    # 60 s; conceptact s0 at step 100 at 4 s a step, no evaluation yet. A torn evaluation file is not counted.
+    started(sweep_dir, "ordering/act/f1.00/s1", 250, checkpoint=200, s_per_step=2.0, evals=[(200, 60.0)])
+    started(sweep_dir, "ordering/conceptact/f1.00/s0", 100, s_per_step=4.0, torn_line=True)
+    (sweep_dir / "runs/ordering/conceptact/f1.00/s0/evals").mkdir()
+    (sweep_dir / "runs/ordering/conceptact/f1.00/s0/evals/step_0000100.json").write_text('{"wall_time_s": 9')
+    status = sweep_status(SweepConfig.from_dict(SWEEP), sweep_dir, workers=2)
+    p = status["provisional"]["ordering"]
+    per_step = (250 * 2.0 + 100 * 4.0) / (250 + 100)  # the cells' training seconds over their steps
+    assert p["cells"] == 2 and p["s_per_step"] == pytest.approx(per_step)
+    assert p["evaluations"] == 1 and p["eval_s_per_eval"] == pytest.approx(60.0)
+    per_cell = (per_step * 400 + 60.0 * 2) / 3600
+    assert p["cell_hours"] == pytest.approx(per_cell)
+    # act s0 (failed) and conceptact s1 from step 0, act s1 from its checkpoint 200 of 400, conceptact s0 from 0
+    assert status["cell_hours_left"]["ordering"] == pytest.approx(per_cell * 3.5)
+    assert status["no_estimate"] == [] and status["hours_left"] == pytest.approx(
+        (status["cell_hours_left"]["sorting"] + per_cell * 3.5) / 2
+    )
+    assert status["cost"].get("ordering") is None  # the finished cells' table stays finished cells only
+    text = render_status(status)
+    assert f"ordering: no finished cell; ≈ {per_cell * 60:.0f} min per cell from 2 under way" in text
+    assert f"({per_step * 1000:.0f} ms per step, 60 s per evaluation (1 done); provisional)" in text
+    assert "no finished cell or cell under way" not in text
+
+
+def test_cells_under_way_without_a_timed_step_give_no_estimate(sweep_dir):
+    started(sweep_dir, "ordering/act/f1.00/s1", 30)  # rows without train_time_s (an older log)
+    status = sweep_status(SweepConfig.from_dict(SWEEP), sweep_dir, workers=2)
+    assert status["provisional"] == {} and status["no_estimate"] == ["ordering"]
+
+
+def test_a_provisional_estimate_before_any_evaluation_is_training_alone(sweep_dir):
+    started(sweep_dir, "ordering/act/f1.00/s1", 50, s_per_step=3.0)
+    status = sweep_status(SweepConfig.from_dict(SWEEP), sweep_dir, workers=1)
+    p = status["provisional"]["ordering"]
+    assert p["eval_s_per_eval"] is None and p["cell_hours"] == pytest.approx(3.0 * 400 / 3600)
+    assert "ms per step, no evaluation run yet: training alone; provisional)" in render_status(status)
 
 
 def test_a_method_without_finished_cells_is_costed_as_its_task_average(sweep_dir):

@@ -6,9 +6,11 @@ A cell is *finished* or *failed* as the table says, *started* when its run direc
 rerun resumes it from its last checkpoint), else *not started*. The time left is estimated from the cost
 of the finished cells (training plus evaluations, as measured where they ran): per cell, the mean of its
 method's finished cells on that task, else of every method's there, scaled by the share of its steps still
-to train from its checkpoint. A task with no finished cell yet has no estimate, and says so. When the
-directory was started with another protocol than the sweep file's, the status says that a rerun would be
-refused, and why.
+to train from its checkpoint. A task with no finished cell yet is estimated, provisionally, from its cells
+under way: their training seconds per step so far, over the task's steps, plus their evaluations' seconds
+so far per evaluation, times the task's evaluations (training alone until one has run; the status says
+which). A task with neither has no estimate, and says so. When the directory was started with another
+protocol than the sweep file's, the status says that a rerun would be refused, and why.
 """
 
 from __future__ import annotations
@@ -68,6 +70,7 @@ def sweep_status(sweep: SweepConfig, out: str | Path, workers: int) -> dict:
     status = {r["cell"]: r["status"] for r in rows}  # a cell's rows share one status
     names = [m.name for m in sweep.methods]
     costs = cell_costs(rows, sweep.tasks, names)
+    under_way = _under_way_costs(sweep, out, status, costs)
     cells, left, unknown = [], {}, set()
     for cell in sweep.cells():
         steps = sweep.task_settings(cell.task)["steps"]
@@ -80,6 +83,8 @@ def sweep_status(sweep: SweepConfig, out: str | Path, workers: int) -> dict:
         state = FAILED if status.get(cell.id) == FAILED else STARTED if step is not None else NOT_STARTED
         cells.append({**entry, "state": state, "step": step, "checkpoint": checkpoint})
         cost = _cell_cost(costs.get(cell.task, {}), cell.method.name)
+        if cost is None and cell.task in under_way:
+            cost = under_way[cell.task]["cell_hours"]
         if cost is None:
             unknown.add(cell.task)
             continue
@@ -97,6 +102,7 @@ def sweep_status(sweep: SweepConfig, out: str | Path, workers: int) -> dict:
         "states": {s: sum(c["state"] == s for c in cells) for s in (FINISHED, FAILED, STARTED, NOT_STARTED)},
         "counts": counts,
         "cost": costs,
+        "provisional": under_way,
         "cell_hours_left": left,
         "no_estimate": sorted(unknown),
         "workers": workers,
@@ -129,9 +135,19 @@ def render_status(status: Mapping) -> str:
             lines.append(f"{c['state']:<8} {c['cell']}: {at} ({resume})")
     left = ", ".join(f"{t} {h:.1f}" for t, h in status["cell_hours_left"].items()) or "none"
     lines += ["", f"left: {left} cell-hours"]
+    for task, p in status.get("provisional", {}).items():
+        evals = (
+            f"{p['eval_s_per_eval']:.0f} s per evaluation ({p['evaluations']} done)"
+            if p["eval_s_per_eval"] is not None
+            else "no evaluation run yet: training alone"
+        )
+        lines.append(
+            f"{task}: no finished cell; ≈ {p['cell_hours'] * 60:.0f} min per cell from {p['cells']} under way "
+            f"({p['s_per_step'] * 1000:.0f} ms per step, {evals}; provisional)"
+        )
     hours = f"≈ {status['hours_left_estimated']:.1f} h with {status['workers']} worker(s)"
     if status["no_estimate"]:
-        hours += f", plus {', '.join(status['no_estimate'])} (no finished cell yet to estimate from)"
+        hours += f", plus {', '.join(status['no_estimate'])} (no finished cell or cell under way to estimate from)"
     lines.append(hours)
     if status["refused"]:
         lines += ["", f"a rerun of this sweep file would be refused: {status['refused']}"]
@@ -144,6 +160,63 @@ def _refusal(sweep: SweepConfig, out: Path) -> str | None:
     return None if saved is None else protocol_conflict(saved, json.loads(json.dumps(sweep.to_dict())), out)
 
 
+def _under_way_costs(sweep: SweepConfig, out: Path, status: Mapping[str, str], costs: Mapping) -> dict:
+    """``{task: {cells, s_per_step, eval_s_per_eval, evaluations, cell_hours}}`` for each task with no finished
+    cell whose unfinished cells have logged training time: the cost of one whole cell at their pace so far.
+    """
+    seen: dict[str, dict] = {}
+    for cell in sweep.cells():
+        if cell.task in costs or status.get(cell.id) == OK:
+            continue
+        run = out / "runs" / cell.id
+        trained = _last_train_time(run / "metrics.jsonl")
+        if trained is None:
+            continue
+        t = seen.setdefault(cell.task, {"cells": 0, "steps": 0, "train_s": 0.0, "evaluations": 0, "eval_s": 0.0})
+        t["cells"] += 1
+        t["steps"] += trained[0]
+        t["train_s"] += trained[1]
+        for path in (run / "evals").glob("step_*.json"):
+            wall = _eval_wall_time(path)
+            if wall is not None:
+                t["evaluations"] += 1
+                t["eval_s"] += wall
+    out_costs = {}
+    for task, t in seen.items():
+        settings = sweep.task_settings(task)
+        per_step = t["train_s"] / t["steps"]
+        per_eval = t["eval_s"] / t["evaluations"] if t["evaluations"] else None
+        evals_per_cell = settings["steps"] // settings["eval_every"] if settings["eval_every"] else 0
+        seconds = per_step * settings["steps"] + (per_eval or 0.0) * evals_per_cell
+        out_costs[task] = {
+            "cells": t["cells"],
+            "s_per_step": per_step,
+            "eval_s_per_eval": per_eval,
+            "evaluations": t["evaluations"],
+            "cell_hours": seconds / 3600,
+        }
+    return out_costs
+
+
+def _last_train_time(path: Path) -> tuple[int, float] | None:
+    """(step, training seconds) of the metrics log's last complete training row that has both, or None."""
+    for row in _tail_rows(path):
+        if row.get("split") == "train" and row.get("train_time_s") and row.get("step"):
+            try:
+                return int(row["step"]), float(row["train_time_s"])
+            except (TypeError, ValueError):
+                continue
+    return None
+
+
+def _eval_wall_time(path: Path) -> float | None:
+    try:
+        wall = json.loads(path.read_text()).get("wall_time_s")
+    except (OSError, ValueError, AttributeError):
+        return None  # being written, or not an evaluation
+    return float(wall) if isinstance(wall, (int, float)) else None
+
+
 def _cell_cost(costs: Mapping[str, dict], method: str) -> float | None:
     if method in costs:
         return costs[method]["cell_hours"] / costs[method]["cells"]
@@ -154,18 +227,29 @@ def _cell_cost(costs: Mapping[str, dict], method: str) -> float | None:
 
 def _last_logged_step(path: Path) -> int | None:
     """The step of the metrics log's last complete line (a line being written is skipped)."""
+    for row in _tail_rows(path):
+        try:
+            return int(row["step"])
+        except (ValueError, KeyError, TypeError):
+            continue
+    return None
+
+
+def _tail_rows(path: Path):
+    """The metrics log's last lines as dicts, last first; a line being written (or not JSON) is skipped."""
     if not path.is_file():
-        return None
+        return
     with path.open("rb") as f:
         f.seek(0, 2)
         f.seek(max(0, f.tell() - 65536))
         tail = f.read().decode("utf-8", errors="replace").splitlines()
     for line in reversed(tail):
         try:
-            return int(json.loads(line)["step"])
-        except (ValueError, KeyError, TypeError):
+            row = json.loads(line)
+        except ValueError:
             continue
-    return None
+        if isinstance(row, dict):
+            yield row
 
 
 def _checkpoint_step(path: Path) -> int | None:
