@@ -25,3 +25,27 @@ def test_version_is_the_installed_distributions(capsys):
         main(["--version"])
     assert done.value.code == 0
     assert capsys.readouterr().out.strip() == f"conceptact {version('conceptact')}"
+
+
+def test_output_into_a_reader_that_has_gone_ends_quietly():
+    """`conceptact tasks show sorting | head -0`: the reader closes its end; the verb exits 141 (128 + SIGPIPE) with no
+    BrokenPipeError traceback, neither from the verb's writes nor from the interpreter's flush at exit.
+    """
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    read, write = os.pipe()
+    os.close(read)  # the reader is gone before the first write: every write fails
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "conceptact.cli.main", "tasks", "show", "sorting"],
+            stdout=write,
+            stderr=subprocess.PIPE,
+            timeout=120,
+        )
+    finally:
+        os.close(write)
+    assert done.returncode == 128 + signal.SIGPIPE, done.stderr.decode()
+    assert done.stderr.decode() == ""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import os
 import signal
 import sys
 import threading
@@ -99,7 +100,12 @@ def main(argv: list[str] | None = None) -> int:
     main_thread = threading.current_thread() is threading.main_thread()
     before = signal.signal(signal.SIGTERM, _stop) if main_thread else None
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a reader that has gone (`| head`) is met here, not in the interpreter's exit
+        return code
+    except BrokenPipeError:
+        _detach_stdout()
+        return 128 + signal.SIGPIPE
     except (CLIError, FileNotFoundError, FileExistsError, ValueError, KeyError) as err:
         msg = err.args[0] if isinstance(err, KeyError) and err.args else err
         print(f"conceptact {args.command}: error: {msg}", file=sys.stderr)
@@ -107,6 +113,13 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if main_thread:
             signal.signal(signal.SIGTERM, signal.SIG_DFL if before is None else before)
+
+
+def _detach_stdout() -> None:
+    """Point stdout at /dev/null: its reader has gone, and what is still buffered would fail again at exit."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 if __name__ == "__main__":  # re-import so CLIError is the class verb modules raise, not __main__'s copy
