@@ -109,6 +109,27 @@ def test_strata_are_fractions_times_steps_and_both_concatenates(sweep):
     assert report["strata"]["learning_fraction"] == {"sorting": 1.0, "ordering": 1.0}
 
 
+def test_the_last_evaluation_view_keeps_each_tasks_last_step_only(tmp_path):
+    """ACT leads at the first evaluation, ConceptACT at the last: over the trajectory they are even, at the
+    end ConceptACT wins every pair of runs.
+    """
+
+    def score(task, method, fraction, seed, step):
+        return (0.7 if method == "conceptact" else 0.3) if step == 200 else (0.1 if method == "conceptact" else 0.4)
+
+    report = write_report(make_sweep(tmp_path, score), reps=100)
+    for key in ("sorting", "ordering", "both"):
+        assert report["probability_of_improvement"][key]["conceptact > act"]["point"] == pytest.approx(0.5)
+        assert report["probability_of_improvement_final"][key] == {"conceptact > act": {"point": 1.0, "ci": [1.0, 1.0]}}
+    final = report["strata"]["final"]
+    assert {k: v["count"] for k, v in final.items()} == {"sorting": 2, "ordering": 2, "both": 4}
+    assert {(s["fraction"], s["step"]) for s in final["sorting"]["strata"]} == {(0.5, 200), (1.0, 200)}
+    text = (tmp_path / "report" / "report.md").read_text()
+    section = text.split("## Probability of improvement at the last evaluation")[1].split("\n## ")[0]
+    assert "| conceptact | > act | **1.00 [1.00, 1.00]** | **1.00 [1.00, 1.00]** | **1.00 [1.00, 1.00]** |" in section
+    assert "final: Task 1 (sorting) 2, Task 2 (ordering) 2, Both 4" in text
+
+
 def test_a_seed_missing_a_stratum_or_with_a_failed_cell_is_dropped_and_listed(sweep):
     _, report = sweep
     sample = report["strata"]["sample_efficiency"]

@@ -7,7 +7,10 @@ evaluation step) combination, and a *run* is one seed. A run's score in a stratu
 
 - *sample efficiency*: every fraction × step (the paper's probability-of-improvement table);
 - *learning efficiency*: fraction 1.0 only, so the strata are the steps (the paper's optimality-gap table);
-  the largest fraction when 1.0 was not swept.
+  the largest fraction when 1.0 was not swept;
+- *final*: each task's last evaluation step only, so the strata are the fractions: the probability of
+  improvement where training ended, beside the paper's aggregate over the whole trajectory (in which early
+  evaluations, where every method is near zero, count as much as the last).
 
 "Both" concatenates the tasks' strata (columns) over the seeds a method keeps in every task. Per method and
 task, only seeds with an ok evaluation in every stratum of that method's cells are kept (a failed or
@@ -64,6 +67,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
     learning_fraction = learning_fractions(rows, tasks)
     sample = score_arrays(rows, tasks, methods)
     learning = score_arrays(rows, tasks, methods, learning_fraction)
+    final = score_arrays(at_last_step(rows), tasks, methods)
     evals = final_evals(sweep_dir, rows)  # each finished cell's eval.json, read once
     accuracy, missing_evals = concept_accuracy(evals, tasks, methods)
     objects, missing_objects = per_object_results(evals, tasks, methods)
@@ -74,6 +78,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         "methods": [{"name": m, "policy": p, "paper_method": identities[m]} for m, p in methods.items()],
         "poi_pairs": [list(pair) for pair in pairs],
         "probability_of_improvement": poi_estimates(sample, pairs, **settings),
+        "probability_of_improvement_final": poi_estimates(final, pairs, **settings),
         **metric_estimates(learning, **settings),
         "sample_efficiency": metric_estimates(sample, **settings),
         "concept_accuracy": accuracy,
@@ -82,10 +87,12 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
             "definition": STRATUM_DEFINITION,
             "sample_efficiency": _strata_summary(sample),
             "learning_efficiency": _strata_summary(learning),
+            "final": _strata_summary(final),
             "learning_fraction": learning_fraction,
         },
         "excluded": [{"view": "sample_efficiency", **e} for e in sample.excluded]
         + [{"view": "learning_efficiency", **e} for e in learning.excluded]
+        + [{"view": "final", **e} for e in final.excluded]
         + missing_evals
         + missing_objects,
         "failed_cells": failed,
@@ -145,6 +152,16 @@ def learning_fractions(rows: list[dict], tasks: list[str]) -> dict[str, float]:
         fractions = {r["fraction"] for r in _ok(rows) if r["task"] == task}
         out[task] = 1.0 if 1.0 in fractions else max(fractions)
     return out
+
+
+def at_last_step(rows: list[dict]) -> list[dict]:
+    """The rows of each task's last evaluated step (and every row that is not an ok evaluation, for the
+    reasons a seed is dropped).
+    """
+    last: dict[str, int] = {}
+    for r in _ok(rows):
+        last[r["task"]] = max(last.get(r["task"], r["step"]), r["step"])
+    return [r for r in rows if r["status"] != OK or r["step"] == last.get(r["task"])]
 
 
 def score_arrays(
@@ -376,6 +393,10 @@ def render_markdown(report: dict, sweep_dir: Path) -> str:
         "",
         poi_markdown(report),
         "",
+        "## Probability of improvement at the last evaluation (strata: the fractions at the task's last step)",
+        "",
+        poi_markdown(report, "probability_of_improvement_final"),
+        "",
         "## Optimality gap (learning efficiency; lower is better)",
         "",
         _learning_table(report),
@@ -406,8 +427,10 @@ def render_markdown(report: dict, sweep_dir: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-def poi_markdown(report: dict) -> str:
-    """The paper's layout: per method X, rows "> Y" for each Y it is compared with; a column per task and Both."""
+def poi_markdown(report: dict, key: str = "probability_of_improvement") -> str:
+    """The paper's layout: per method X, rows "> Y" for each Y it is compared with; a column per task and Both.
+    ``key``: which view's estimates (the whole trajectory's, or the last evaluation's).
+    """
     pairs = report.get("poi_pairs") or []
     if not pairs:
         return "Only one method: no probability of improvement to report."
@@ -415,7 +438,7 @@ def poi_markdown(report: dict) -> str:
     lines = _header(["Method", "", *(_label(k) for k in keys)])
     previous = None
     for x, y in pairs:
-        cells = [_estimate(report["probability_of_improvement"].get(k, {}).get(f"{x} > {y}"), poi=True) for k in keys]
+        cells = [_estimate(report.get(key, {}).get(k, {}).get(f"{x} > {y}"), poi=True) for k in keys]
         lines.append(_row([x if x != previous else "", f"> {y}", *cells]))
         previous = x
     return "\n".join(lines + ["", "Bold: the interval excludes 0.5."])
@@ -561,7 +584,7 @@ def _strata_counts(report: dict) -> str:
     views = report["strata"]
     return "; ".join(
         f"{view.replace('_', ' ')}: " + ", ".join(f"{_label(k)} {v['count']}" for k, v in views[view].items())
-        for view in ("sample_efficiency", "learning_efficiency")
+        for view in ("sample_efficiency", "learning_efficiency", "final")
     )
 
 
