@@ -443,4 +443,23 @@ def test_every_finished_cell_is_listed_with_its_score_at_each_step(sweep):
     assert gap["scores"] == [pytest.approx(0.22), None]
     assert cell_id("ordering", "conceptact", 0.5, 1) not in [c["cell"] for c in report["per_cell"]["ordering"]["cells"]]
     md = (root / "report" / "report.md").read_text().split("## Every finished cell")[1]
-    assert "| sorting/act/f0.50/s2 | 0.22 | — | — |" in md and "| sorting/conceptact/f1.00/s1 | 0.81 | 0.81 | — |" in md
+    assert "| sorting/act/f0.50/s2 | 0.22 | — | — | not recorded |" in md
+    assert "| sorting/conceptact/f1.00/s1 | 0.81 | 0.81 | — | not recorded |" in md
+
+
+def test_the_machines_a_cell_trained_on_are_listed_in_order(tmp_path):
+    root = make_sweep(tmp_path, lambda *_: 0.5, tasks=("sorting",), methods=(("act", "act"),), seeds=(0,))
+    epyc = {"from_step": 0, "cpu": "AMD EPYC", "cpu_features": ["avx2"], "device": "cpu"}
+    xeon = {"from_step": 100, "cpu": "Intel Xeon", "cpu_features": ["avx2", "avx512f", "amx_bf16"], "device": "cpu"}
+    lines = [epyc, {**epyc, "from_step": 50}, xeon]  # resumed twice: on the same machine, then on another
+    run = root / "runs" / cell_id("sorting", "act", 1.0, 0)
+    run.mkdir(parents=True)
+    (run / "machines.jsonl").write_text("".join(json.dumps(m) + "\n" for m in lines) + '{"from_step"')
+    report = write_report(root, reps=10)
+    cells = {c["cell"]: c["trained_on"] for c in report["per_cell"]["sorting"]["cells"]}
+    assert cells == {
+        cell_id("sorting", "act", 1.0, 0): ["AMD EPYC (AVX2)", "Intel Xeon (AMX)"],
+        cell_id("sorting", "act", 0.5, 0): [],
+    }
+    md = (root / "report" / "report.md").read_text()
+    assert "| sorting/act/f1.00/s0 | 0.50 | 0.50 | — | AMD EPYC (AVX2) → Intel Xeon (AMX) |" in md

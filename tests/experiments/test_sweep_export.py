@@ -10,7 +10,7 @@ from conceptact.cli.main import main
 from conceptact.experiments.results_table import FAILED, OK, ResultsTable
 from conceptact.experiments.sweep import record_sweep
 from conceptact.experiments.sweep_config import SweepConfig
-from conceptact.experiments.sweep_export import EVALS, export_sweep
+from conceptact.experiments.sweep_export import EVALS, OPTIONAL_CELL_FILES, export_sweep
 from conceptact.experiments.sweep_status import sweep_status
 
 SWEEP = dict(name="carry", tasks=["sorting"], methods=["act", "conceptact"], fractions=[1.0], seeds=[0, 1], steps=100)
@@ -155,6 +155,17 @@ def test_cli_export(study, tmp_path, capsys):
 
 
 def test_the_exported_evaluations_folder_is_the_trainers():
+    from conceptact.machine import MACHINES_FILE
     from conceptact.training.trainer import EVALS_DIR
 
-    assert EVALS == EVALS_DIR
+    assert EVALS == EVALS_DIR and OPTIONAL_CELL_FILES == (MACHINES_FILE,)
+
+
+def test_the_machines_a_cell_trained_on_travel_with_it_when_recorded(study, tmp_path):
+    # act s0 recorded where it trained; conceptact s0 ran before machines were recorded: exported without
+    recorded = study / "runs" / "sorting/act/f1.00/s0" / "machines.jsonl"
+    recorded.write_text(json.dumps({"from_step": 0, "cpu": "AMD EPYC", "cpu_features": ["avx2"]}) + "\n")
+    dest = tmp_path / "carried"
+    export_sweep(study, dest)
+    assert (dest / "runs" / "sorting/act/f1.00/s0" / "machines.jsonl").read_bytes() == recorded.read_bytes()
+    assert not (dest / "runs" / "sorting/conceptact/f1.00/s0" / "machines.jsonl").exists()

@@ -225,6 +225,35 @@ def test_training_time_is_logged_and_continues_on_resume(dataset, tmp_path):
     assert len(times) == 6 and all(b > a for a, b in zip(times, times[1:]))
 
 
+def test_each_start_records_the_machine_it_trained_on(dataset, tmp_path):
+    from conceptact.machine import machine_label, read_machines
+
+    train(tiny_config(dataset, tmp_path / "run", steps=3))
+    saved, policy_dict = load_run_config(tmp_path / "run")
+    saved.steps = 6
+    with open(tmp_path / "run" / "machines.jsonl", "a") as f:
+        f.write('{"from_step": 9, "cpu"')  # a line cut by a kill: skipped, and the next start is a line of its own
+    train(saved, resume=True, policy_config_dict=policy_dict)
+    first, resumed = read_machines(tmp_path / "run")
+    assert (first["from_step"], resumed["from_step"]) == (0, 3)
+    assert first["device"] == "cpu" and first["torch"] == torch.__version__
+    assert first["torch_threads"] == torch.get_num_threads() and first["cores"] >= 1
+    assert first["cpu"] and set(first["cpu_features"]) <= {"avx2", "avx512f", "avx512_bf16", "amx_bf16"}
+    assert machine_label(first).startswith(first["cpu"])
+    assert read_machines(tmp_path / "nothing") == []
+
+
+def test_machine_labels_name_the_widest_vector_instructions():
+    from conceptact.machine import machine_label
+
+    assert machine_label({"cpu": "AMD EPYC", "cpu_features": ["avx2"], "device": "cpu"}) == "AMD EPYC (AVX2)"
+    xeon = {"cpu": "Intel Xeon", "cpu_features": ["avx2", "avx512f", "amx_bf16"], "device": "cpu"}
+    assert machine_label(xeon) == "Intel Xeon (AMX)"
+    assert machine_label({**xeon, "cpu_features": ["avx2", "avx512f"]}) == "Intel Xeon (AVX-512)"
+    assert machine_label({"cpu": "Apple M2", "cpu_features": [], "device": "mps"}) == "mps on Apple M2"
+    assert machine_label({**xeon, "device": "NVIDIA H100"}) == "NVIDIA H100 on Intel Xeon (AMX)"
+
+
 def _weights_at(run_dir, step):
     return load_policy(run_dir / "checkpoints" / f"{step:07d}" / "pretrained_model").state_dict()
 

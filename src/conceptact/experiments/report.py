@@ -35,6 +35,7 @@ from conceptact.experiments.report_evals import concept_accuracy, final_evals, p
 from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
 from conceptact.experiments.sweep_config import cell_id
 from conceptact.experiments.sweep_status import cell_costs, cell_times
+from conceptact.machine import machine_label, read_machines
 
 REPORT_DIR = "report"
 BOTH = "both"
@@ -97,7 +98,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         + missing_objects,
         "failed_cells": failed,
         "cost": cell_costs(rows, tasks, list(methods)),
-        "per_cell": per_cell_scores(rows, tasks, list(methods)),
+        "per_cell": per_cell_scores(rows, tasks, list(methods), sweep_dir),
         "cells": {
             "finished": len({r["cell"] for r in rows if r["status"] == OK}),
             "failed": len(failed),
@@ -288,10 +289,11 @@ def failed_cells(rows: list[dict]) -> list[dict]:
     return [{"cell": r["cell"], "error": r["error"]} for r in rows if r["status"] == FAILED]
 
 
-def per_cell_scores(rows: list[dict], tasks: list[str], methods: list[str]) -> dict:
-    """``{task: {"steps": [...], "cells": [{cell, task, method, fraction, seed, scores, train_s}]}}``:
+def per_cell_scores(rows: list[dict], tasks: list[str], methods: list[str], sweep_dir: Path | None = None) -> dict:
+    """``{task: {"steps": [...], "cells": [{cell, task, method, fraction, seed, scores, train_s, trained_on}]}}``:
     every finished cell's normalised score at each evaluation, by method (the sweep's order), larger
-    fraction first, then the order the cells finished in.
+    fraction first, then the order the cells finished in. ``trained_on``: the machines its run recorded, in
+    the order it trained on them (empty for a run from before they were recorded).
     """
     cells: dict[str, dict] = {}
     for r in _ok(rows):
@@ -313,9 +315,22 @@ def per_cell_scores(rows: list[dict], tasks: list[str], methods: list[str]) -> d
             c["scores"] = [c["scores"].get(step) for step in steps]
         out[task] = {
             "steps": steps,
-            "cells": [{"train_s": times[c["cell"]]["train"] if c["cell"] in times else None, **c} for c in mine],
+            "cells": [
+                {
+                    "train_s": times[c["cell"]]["train"] if c["cell"] in times else None,
+                    **c,
+                    "trained_on": _trained_on(sweep_dir, c["cell"]),
+                }
+                for c in mine
+            ],
         }
     return out
+
+
+def _trained_on(sweep_dir: Path | None, cell: str) -> list[str]:
+    if sweep_dir is None:
+        return []
+    return list(dict.fromkeys(machine_label(m) for m in read_machines(sweep_dir / "runs" / cell)))
 
 
 def _ok(rows: list[dict]) -> list[dict]:
@@ -545,11 +560,12 @@ def _cell_table(report: dict) -> str:
     """Per task, a row per finished cell: its score at each evaluation step and its training time."""
     parts = []
     for t in report["per_cell"].values():
-        lines = _header(["Cell", *(f"step {s}" for s in t["steps"]), "Training"])
+        lines = _header(["Cell", *(f"step {s}" for s in t["steps"]), "Training", "Trained on"])
         for c in t["cells"]:
             scores = [f"{x:.2f}" if x is not None else "—" for x in c["scores"]]
             train = f"{c['train_s']:.0f} s" if c["train_s"] is not None else "—"
-            lines.append(_row([c["cell"], *scores, train]))
+            machines = " → ".join(c.get("trained_on") or []) or "not recorded"
+            lines.append(_row([c["cell"], *scores, train, machines]))
         parts.append("\n".join(lines))
     return "\n\n".join(parts)
 

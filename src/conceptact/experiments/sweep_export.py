@@ -25,6 +25,7 @@ from conceptact.experiments.sweep import SWEEP_FILE, differing_settings, saved_s
 from conceptact.experiments.sweep_config import sorting_rule
 
 CELL_FILES = ("config.json", "eval.json", "metrics.jsonl")  # and every EVALS/step_*.json
+OPTIONAL_CELL_FILES = ("machines.jsonl",)  # where it trained (conceptact.machine.MACHINES_FILE); older runs lack it
 EVALS = "evals"  # the trainer's EVALS_DIR (a test ties the two; importing the trainer here would load torch)
 
 
@@ -89,9 +90,10 @@ def _cell_files(out: Path, cell: str) -> dict[str, Path]:
     """``{path inside the cell's run directory: source}``; a finished cell missing one is an error naming it."""
     run = out / "runs" / cell
     files = {name: run / name for name in CELL_FILES}
+    files.update({name: run / name for name in OPTIONAL_CELL_FILES if (run / name).is_file()})
     files.update({f"{EVALS}/{p.name}": p for p in sorted((run / EVALS).glob("step_*.json"))})
     missing = [str(p) for p in files.values() if not p.is_file()]
-    if len(files) == len(CELL_FILES):
+    if not any(name.startswith(f"{EVALS}/") for name in files):
         missing.append(str(run / EVALS / "step_*.json"))
     if missing:
         raise FileNotFoundError(

@@ -15,6 +15,7 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from conceptact.machine import record_machine
 from conceptact.policies import load_policy, make_policy
 from conceptact.policies.common.pretrained import atomic_write_bytes
 from conceptact.seeding import set_seed
@@ -102,6 +103,8 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
     elif info.is_main:
         _prepare_run_dir(run_dir, cfg, policy_config, data)
     barrier(info)
+    if info.is_main:
+        record_machine(run_dir, start, device)  # where this stretch of training ran (its cost depends on it)
     model = DistributedDataParallel(policy) if info.enabled else policy
     logger = MetricsLogger(run_dir, enabled=info.is_main)
     sampler = StepBatchSampler(len(data.train), cfg.batch_size, cfg.seed, start, info.rank, info.world_size)

@@ -1,0 +1,96 @@
+"""Where a run trained: one line in ``RUN/machines.jsonl`` each time it starts or resumes.
+
+A cell's training time is only comparable with another's on the same kind of machine (the study's cells ran
+1.4–1.9× slower on an AVX2-only CPU than on one with AVX-512 and AMX), and a run resumed in another session
+may continue elsewhere, so each start records the CPU, the instruction sets that decide torch's kernels, the
+threads and the accelerator, with the step it started from.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from conceptact.atomic import atomic_write_bytes
+from conceptact.threads import available_cores
+
+if TYPE_CHECKING:
+    import torch
+
+MACHINES_FILE = "machines.jsonl"
+CPU_FEATURES = ("avx2", "avx512f", "avx512_bf16", "amx_bf16")  # what torch's CPU kernels dispatch on
+
+
+def describe_machine(device: torch.device) -> dict:
+    """The CPU, its relevant instruction sets, cores and threads, torch, and the accelerator if one is used."""
+    import torch  # here, so that the report reads machines.jsonl without loading torch
+
+    model, flags = _cpu_info()
+    return {
+        "host": platform.node(),
+        "cpu": model or platform.processor() or platform.machine(),
+        "cpu_features": [f for f in CPU_FEATURES if f in flags],
+        "cores": available_cores(),
+        "torch_threads": torch.get_num_threads(),
+        "torch": torch.__version__,
+        "device": torch.cuda.get_device_name(device) if device.type == "cuda" else device.type,
+    }
+
+
+def record_machine(run_dir: Path, from_step: int, device: torch.device) -> dict:
+    """Append this start's line (the step it trains from, the time, :func:`describe_machine`); returns it."""
+    entry = {"from_step": from_step, "at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    entry.update(describe_machine(device))
+    path = run_dir / MACHINES_FILE
+    before = path.read_bytes() if path.is_file() else b""
+    if before and not before.endswith(b"\n"):
+        before += b"\n"  # a line cut by a kill mid-write stays a line of its own (readers skip it)
+    atomic_write_bytes(path, before + (json.dumps(entry) + "\n").encode())
+    return entry
+
+
+def read_machines(run_dir: Path) -> list[dict]:
+    """The run's recorded starts, oldest first; [] for a run from before they were recorded. Unreadable lines
+    are skipped.
+    """
+    path = run_dir / MACHINES_FILE
+    if not path.is_file():
+        return []
+    out = []
+    for line in path.read_text(errors="replace").splitlines():
+        try:
+            entry = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(entry, dict):
+            out.append(entry)
+    return out
+
+
+def machine_label(entry: dict) -> str:
+    """Short: the CPU and its widest vector instructions, e.g. ``AMD EPYC (AVX2)``; with a GPU, its name."""
+    features = entry.get("cpu_features") or []
+    widest = "AMX" if "amx_bf16" in features else "AVX-512" if "avx512f" in features else "AVX2" if features else ""
+    cpu = f"{entry.get('cpu', '?')}" + (f" ({widest})" if widest else "")
+    device = entry.get("device")
+    return cpu if device in (None, "cpu") else f"{device} on {cpu}"
+
+
+def _cpu_info() -> tuple[str | None, set[str]]:
+    """(model name, flags) from /proc/cpuinfo (Linux); (None, empty) elsewhere."""
+    try:
+        text = Path("/proc/cpuinfo").read_text(errors="replace")
+    except OSError:
+        return None, set()
+    model, flags = None, set()
+    for line in text.splitlines():
+        key, _, value = line.partition(":")
+        key = key.strip()
+        if key == "model name" and model is None:
+            model = value.strip()
+        elif key == "flags" and not flags:
+            flags = set(value.split())
+    return model, flags
