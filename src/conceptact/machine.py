@@ -1,8 +1,8 @@
 """Where a run trained: one line in ``RUN/machines.jsonl`` each time it starts or resumes.
 
-A cell's training time is only comparable with another's on the same kind of machine (the study's cells ran
-1.4–1.9× slower on an AVX2-only CPU than on one with AVX-512 and AMX), and a run resumed in another session
-may continue elsewhere, so each start records the CPU, the instruction sets that decide torch's kernels, the
+A cell's training time is only comparable with another's on the same kind of machine (the study's ordering
+cells train ≈ 1.2× slower on an AVX2-only CPU than on one with AVX-512 and AMX), and a run resumed in another
+session may continue elsewhere, so each start records the CPU, the instruction sets that decide torch's kernels, the
 threads and the accelerator, with the step it started from.
 """
 
