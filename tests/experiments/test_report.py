@@ -407,6 +407,28 @@ def test_a_method_run_on_one_task_only_is_compared_where_it_ran(tmp_path):
     assert "conceptact > act" in poi["ordering"] and "conceptact-lam0.2" not in report["optimality_gap"]["ordering"]
 
 
+def test_beside_the_paper_leaves_out_the_tasks_a_method_is_not_run_on(tmp_path):
+    """sweep.json limits λ = 0.2 to sorting (cpu-paper's `tasks = ["sorting"]`): its pairs are set beside the
+    paper's Task 1 figure only, while a pair whose methods run on both tasks keeps all three columns.
+    """
+    score = lambda task, method, fraction, seed, step: 0.5 + 0.01 * seed  # noqa: E731
+    make_sweep(tmp_path, score, tasks=("ordering",), methods=PAPER_METHODS[:1] + PAPER_METHODS[2:], seeds=(0, 1))
+    make_sweep(tmp_path, score, tasks=("sorting",), methods=PAPER_METHODS, seeds=(0, 1), config=False)
+    methods = [
+        {"name": m, "policy": p} | ({"tasks": ["sorting"]} if m == "conceptact-lam0.2" else {})
+        for m, p in PAPER_METHODS
+    ]
+    (tmp_path / "sweep.json").write_text(json.dumps({"tasks": ["sorting", "ordering"], "methods": methods}))
+    report = write_report(tmp_path, reps=20)
+    entries = {e["pair"]: e for e in report["paper"]["probability_of_improvement"]}
+    assert {"sorting"} == {k for k in ("sorting", "ordering", "both") if k in entries["conceptact-lam0.2 > act"]}
+    assert {"sorting", "ordering", "both"} <= set(entries["conceptact > act"])
+    md = (tmp_path / "report" / "report.md").read_text().split("## Beside the paper")[1].split("\n## ")[0]
+    assert "| conceptact-lam0.2 > act | ConceptACT-Transformer > ACT | Task 1 (sorting) |" in md
+    assert "| conceptact-lam0.2 > act | ConceptACT-Transformer > ACT | Task 2 (ordering) |" not in md
+    assert "| conceptact > act | ConceptACT-Transformer > ACT | Task 2 (ordering) |" in md
+
+
 def test_cost_is_the_last_training_time_plus_every_evaluation_per_cell(tmp_path):
     table = ResultsTable(tmp_path)
     base = {

@@ -80,13 +80,26 @@ def verdict(point: float, low: float, high: float) -> str:
     return "unclear"
 
 
-def beside_the_paper(report: Mapping, identities: Mapping[str, str | None], keys: Sequence[str]) -> dict:
+def beside_the_paper(
+    report: Mapping,
+    identities: Mapping[str, str | None],
+    keys: Sequence[str],
+    scopes: Mapping[str, Sequence[str]] | None = None,
+) -> dict:
     """The report's PoI and optimality-gap estimates next to the paper's, for every pair and method it has.
 
     ``identities``: sweep method name → ``paper_method``; ``keys``: the report's columns (its tasks, and
-    ``both``). A PoI cell *agrees* when both intervals give the same ``verdict``; a column the study has no
-    estimate for (a task not run) is None on our side.
+    ``both``); ``scopes``: the tasks a method is limited to (sweep.json's ``methods[].tasks``), whose other
+    columns it never enters (a variant run on one task). A PoI cell *agrees* when both intervals give the same
+    ``verdict``; a column the study has no estimate for yet (a task not run so far) is None on our side.
     """
+    scopes = scopes or {}
+    tasks = [k for k in keys if k != "both"]
+
+    def runs(method: str, key: str) -> bool:
+        scope = scopes.get(method)
+        return scope is None or all(t in scope for t in (tasks if key == "both" else [key]))
+
     poi = []
     for x, y in report["poi_pairs"]:
         paper_pair = (identities.get(x), identities.get(y))
@@ -95,7 +108,7 @@ def beside_the_paper(report: Mapping, identities: Mapping[str, str | None], keys
             continue
         by_task = {}
         for key in keys:
-            if key not in paper:
+            if key not in paper or not (runs(x, key) and runs(y, key)):
                 continue
             ours = report["probability_of_improvement"].get(key, {}).get(f"{x} > {y}")
             ours_says = verdict(ours["point"], *ours["ci"]) if ours else None

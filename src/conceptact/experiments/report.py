@@ -63,7 +63,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
     if reps < 1 or not 0.0 < confidence < 1.0:
         raise ValueError(f"reps={reps}, confidence={confidence}: reps must be >= 1 and confidence in (0, 1)")
     sweep_dir = Path(sweep_dir)
-    rows, tasks, methods, identities = read_results(sweep_dir)
+    rows, tasks, methods, identities, scopes = read_results(sweep_dir)
     settings = {"reps": reps, "confidence": confidence, "seed": seed}
     learning_fraction = learning_fractions(rows, tasks)
     sample = score_arrays(rows, tasks, methods)
@@ -106,7 +106,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         },
         "settings": settings,
     }
-    report["paper"] = beside_the_paper(report, identities, _keys(report))
+    report["paper"] = beside_the_paper(report, identities, _keys(report), scopes)
     out = sweep_dir / REPORT_DIR
     report["plots"] = [p.name for p in _plots(report, rows, learning_fraction, out)]
     atomic_write_bytes(out / "report.json", (json.dumps(report, indent=2) + "\n").encode())
@@ -114,9 +114,11 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
     return report
 
 
-def read_results(sweep_dir: Path) -> tuple[list[dict], list[str], dict[str, str | None], dict[str, str | None]]:
+def read_results(
+    sweep_dir: Path,
+) -> tuple[list[dict], list[str], dict[str, str | None], dict[str, str | None], dict[str, list[str]]]:
     """(rows, tasks with results in sweep.json's order, {method: policy} in sweep.json's order, {method: the
-    paper's method it is an instance of, or None}).
+    paper's method it is an instance of, or None}, {method: the tasks sweep.json limits it to}).
 
     Without sweep.json, or for names it does not list, the order of first appearance in the table.
     """
@@ -133,6 +135,7 @@ def read_results(sweep_dir: Path) -> tuple[list[dict], list[str], dict[str, str 
         policies = {m["name"]: m.get("policy") for m in config.get("methods", [])}
         overrides = {m["name"]: dict(m.get("overrides") or {}) for m in config.get("methods", [])}
         listed_tasks = list(config.get("tasks", []))
+        scopes = {m["name"]: list(m["tasks"]) for m in config.get("methods", []) if m.get("tasks")}
     except (json.JSONDecodeError, UnicodeDecodeError, AttributeError, KeyError, TypeError) as err:
         raise ValueError(f"{config_path}: not a sweep config with tasks and methods[].name ({err!r})") from err
     for r in rows:
@@ -143,7 +146,7 @@ def read_results(sweep_dir: Path) -> tuple[list[dict], list[str], dict[str, str 
     tasks = [t for t in dict.fromkeys(listed_tasks + [r["task"] for r in rows]) if t in ok_tasks]
     kept = [m for m in order if m in seen]
     identities = {m: paper_method(policies[m], overrides.get(m)) for m in kept}
-    return rows, tasks, {m: policies[m] for m in kept}, identities
+    return rows, tasks, {m: policies[m] for m in kept}, identities, {m: scopes[m] for m in kept if m in scopes}
 
 
 def learning_fractions(rows: list[dict], tasks: list[str]) -> dict[str, float]:
