@@ -427,6 +427,12 @@ def test_beside_the_paper_leaves_out_the_tasks_a_method_is_not_run_on(tmp_path):
     assert "| conceptact-lam0.2 > act | ConceptACT-Transformer > ACT | Task 1 (sorting) |" in md
     assert "| conceptact-lam0.2 > act | ConceptACT-Transformer > ACT | Task 2 (ordering) |" not in md
     assert "| conceptact > act | ConceptACT-Transformer > ACT | Task 2 (ordering) |" in md
+    views = ("sample_efficiency", "learning_efficiency", "final")
+    lam = [e for e in report["excluded"] if e["view"] in views and e.get("method") == "conceptact-lam0.2"]
+    assert lam and all(e["task"] == "both" and e["reason"] == "run on sorting only (sweep.json)" for e in lam)
+    excluded = (tmp_path / "report" / "report.md").read_text().split("## Excluded")[1].split("\n## ")[0]
+    line = "- sample efficiency, learning efficiency, final: task both, method conceptact-lam0.2: run on sorting only"
+    assert line in excluded and "ordering, method conceptact-lam0.2" not in excluded  # one line, three views
 
 
 def test_cost_is_the_last_training_time_plus_every_evaluation_per_cell(tmp_path):

@@ -11,6 +11,12 @@ ConceptACT is compared with the paper's figure for its kind.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from conceptact.experiments.sweep_config import MethodSpec
+
+BOTH = "both"  # the column over every task (the paper's "Both")
 
 Interval = tuple[float, float, float]  # point, low, high
 
@@ -27,27 +33,27 @@ PAPER_POI: dict[tuple[str, str], dict[str, Interval]] = {
     ("conceptact", "act"): {
         "sorting": (0.64, 0.53, 0.75),
         "ordering": (0.70, 0.57, 0.83),
-        "both": (0.66, 0.58, 0.75),
+        BOTH: (0.66, 0.58, 0.75),
     },
     ("conceptact", "lav-act-specific"): {
         "sorting": (0.65, 0.54, 0.76),
         "ordering": (0.81, 0.67, 0.91),
-        "both": (0.71, 0.63, 0.79),
+        BOTH: (0.71, 0.63, 0.79),
     },
     ("conceptact", "lav-act-generic"): {
         "sorting": (0.71, 0.60, 0.81),
         "ordering": (0.83, 0.72, 0.92),
-        "both": (0.75, 0.72, 0.83),
+        BOTH: (0.75, 0.72, 0.83),
     },
     ("conceptact", "conceptact-heads"): {
         "sorting": (0.79, 0.69, 0.87),
         "ordering": (0.93, 0.83, 1.00),
-        "both": (0.84, 0.77, 0.90),
+        BOTH: (0.84, 0.77, 0.90),
     },
     ("conceptact-heads", "act"): {
         "sorting": (0.31, 0.21, 0.43),
         "ordering": (0.13, 0.04, 0.25),
-        "both": (0.24, 0.17, 0.32),
+        BOTH: (0.24, 0.17, 0.32),
     },
 }
 
@@ -84,21 +90,21 @@ def beside_the_paper(
     report: Mapping,
     identities: Mapping[str, str | None],
     keys: Sequence[str],
-    scopes: Mapping[str, Sequence[str]] | None = None,
+    specs: Mapping[str, MethodSpec] | None = None,
 ) -> dict:
     """The report's PoI and optimality-gap estimates next to the paper's, for every pair and method it has.
 
     ``identities``: sweep method name → ``paper_method``; ``keys``: the report's columns (its tasks, and
-    ``both``); ``scopes``: the tasks a method is limited to (sweep.json's ``methods[].tasks``), whose other
-    columns it never enters (a variant run on one task). A PoI cell *agrees* when both intervals give the same
+    ``BOTH``); ``specs``: the sweep's methods, whose ``tasks`` limit the columns a method enters (a variant
+    run on one task is never in the others, nor in ``BOTH``). A PoI cell *agrees* when both intervals give the same
     ``verdict``; a column the study has no estimate for yet (a task not run so far) is None on our side.
     """
-    scopes = scopes or {}
-    tasks = [k for k in keys if k != "both"]
+    specs = specs or {}
+    tasks = [k for k in keys if k != BOTH]
 
     def runs(method: str, key: str) -> bool:
-        scope = scopes.get(method)
-        return scope is None or all(t in scope for t in (tasks if key == "both" else [key]))
+        spec = specs.get(method)
+        return spec is None or all(spec.runs_on(t) for t in (tasks if key == BOTH else [key]))
 
     poi = []
     for x, y in report["poi_pairs"]:

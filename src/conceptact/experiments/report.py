@@ -30,15 +30,14 @@ import numpy as np
 from conceptact import stats
 from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments import report_plots
-from conceptact.experiments.paper_results import beside_the_paper, paper_method
+from conceptact.experiments.paper_results import BOTH, beside_the_paper, paper_method
 from conceptact.experiments.report_evals import concept_accuracy, final_evals, per_object_results
 from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
-from conceptact.experiments.sweep_config import cell_id
+from conceptact.experiments.sweep_config import MethodSpec, cell_id
 from conceptact.experiments.sweep_status import cell_costs, cell_times
 from conceptact.machine import machine_label, read_machines
 
 REPORT_DIR = "report"
-BOTH = "both"
 METRICS = {"optimality_gap": stats.optimality_gap, "iqm": stats.iqm, "mean": stats.mean}
 STRATUM_DEFINITION = (
     "a stratum is one (task, data fraction, evaluation step); a run is one seed; a run's score in a stratum is "
@@ -63,7 +62,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
     if reps < 1 or not 0.0 < confidence < 1.0:
         raise ValueError(f"reps={reps}, confidence={confidence}: reps must be >= 1 and confidence in (0, 1)")
     sweep_dir = Path(sweep_dir)
-    rows, tasks, methods, identities, scopes = read_results(sweep_dir)
+    rows, tasks, methods, identities, specs = read_results(sweep_dir)
     settings = {"reps": reps, "confidence": confidence, "seed": seed}
     learning_fraction = learning_fractions(rows, tasks)
     sample = score_arrays(rows, tasks, methods)
@@ -91,9 +90,13 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
             "final": _strata_summary(final),
             "learning_fraction": learning_fraction,
         },
-        "excluded": [{"view": "sample_efficiency", **e} for e in sample.excluded]
-        + [{"view": "learning_efficiency", **e} for e in learning.excluded]
-        + [{"view": "final", **e} for e in final.excluded]
+        "excluded": _by_design(
+            [{"view": "sample_efficiency", **e} for e in sample.excluded]
+            + [{"view": "learning_efficiency", **e} for e in learning.excluded]
+            + [{"view": "final", **e} for e in final.excluded],
+            specs,
+            tasks,
+        )
         + missing_evals
         + missing_objects,
         "failed_cells": failed,
@@ -106,7 +109,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         },
         "settings": settings,
     }
-    report["paper"] = beside_the_paper(report, identities, _keys(report), scopes)
+    report["paper"] = beside_the_paper(report, identities, _keys(report), specs)
     out = sweep_dir / REPORT_DIR
     report["plots"] = [p.name for p in _plots(report, rows, learning_fraction, out)]
     atomic_write_bytes(out / "report.json", (json.dumps(report, indent=2) + "\n").encode())
@@ -116,9 +119,9 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
 
 def read_results(
     sweep_dir: Path,
-) -> tuple[list[dict], list[str], dict[str, str | None], dict[str, str | None], dict[str, list[str]]]:
+) -> tuple[list[dict], list[str], dict[str, str | None], dict[str, str | None], dict[str, MethodSpec]]:
     """(rows, tasks with results in sweep.json's order, {method: policy} in sweep.json's order, {method: the
-    paper's method it is an instance of, or None}, {method: the tasks sweep.json limits it to}).
+    paper's method it is an instance of, or None}, {method: its spec, with the tasks sweep.json limits it to}).
 
     Without sweep.json, or for names it does not list, the order of first appearance in the table.
     """
@@ -131,22 +134,23 @@ def read_results(
     config_path = sweep_dir / "sweep.json"
     try:
         config = json.loads(config_path.read_text()) if config_path.is_file() else {}
-        listed = [m["name"] for m in config.get("methods", [])]
-        policies = {m["name"]: m.get("policy") for m in config.get("methods", [])}
-        overrides = {m["name"]: dict(m.get("overrides") or {}) for m in config.get("methods", [])}
+        specs = {
+            spec.name: spec
+            for i, item in enumerate(config.get("methods", []))
+            for spec in [MethodSpec.parse(item, f"{config_path}: methods[{i}]")]
+        }
         listed_tasks = list(config.get("tasks", []))
-        scopes = {m["name"]: list(m["tasks"]) for m in config.get("methods", []) if m.get("tasks")}
     except (json.JSONDecodeError, UnicodeDecodeError, AttributeError, KeyError, TypeError) as err:
         raise ValueError(f"{config_path}: not a sweep config with tasks and methods[].name ({err!r})") from err
-    for r in rows:
-        policies[r["method"]] = policies.get(r["method"]) or r["policy"]
-    order = list(dict.fromkeys(listed + [r["method"] for r in rows]))
+    for r in rows:  # a method the table has and sweep.json does not list: its policy from the table
+        specs.setdefault(r["method"], MethodSpec(r["method"], r["policy"]))
+    order = list(dict.fromkeys(list(specs) + [r["method"] for r in rows]))
     seen = {r["method"] for r in rows}
     ok_tasks = {r["task"] for r in rows if r["status"] == OK}
     tasks = [t for t in dict.fromkeys(listed_tasks + [r["task"] for r in rows]) if t in ok_tasks]
     kept = [m for m in order if m in seen]
-    identities = {m: paper_method(policies[m], overrides.get(m)) for m in kept}
-    return rows, tasks, {m: policies[m] for m in kept}, identities, {m: scopes[m] for m in kept if m in scopes}
+    identities = {m: paper_method(specs[m].policy, specs[m].overrides) for m in kept}
+    return rows, tasks, {m: specs[m].policy for m in kept}, identities, {m: specs[m] for m in kept}
 
 
 def learning_fractions(rows: list[dict], tasks: list[str]) -> dict[str, float]:
@@ -292,7 +296,25 @@ def failed_cells(rows: list[dict]) -> list[dict]:
     return [{"cell": r["cell"], "error": r["error"]} for r in rows if r["status"] == FAILED]
 
 
-def per_cell_scores(rows: list[dict], tasks: list[str], methods: list[str], sweep_dir: Path | None = None) -> dict:
+def _by_design(excluded: list[dict], specs: Mapping[str, MethodSpec], tasks: list[str]) -> list[dict]:
+    """A method sweep.json limits to some tasks is not *excluded* from the others, it never ran there: those
+    entries go, and its absence from Both says why.
+    """
+    out = []
+    for e in excluded:
+        spec = specs.get(e.get("method", ""))
+        if spec is None or spec.tasks is None:
+            out.append(e)
+        elif e["task"] == BOTH:
+            ran = ", ".join(t for t in tasks if spec.runs_on(t))
+            if e.get("seed") is None:
+                out.append({**e, "reason": f"run on {ran} only (sweep.json)"})
+        elif spec.runs_on(e["task"]):
+            out.append(e)
+    return out
+
+
+def per_cell_scores(rows: list[dict], tasks: list[str], methods: list[str], sweep_dir: Path) -> dict:
     """``{task: {"steps": [...], "cells": [{cell, task, method, fraction, seed, scores, train_s, trained_on}]}}``:
     every finished cell's normalised score at each evaluation, by method (the sweep's order), larger
     fraction first, then the order the cells finished in. ``trained_on``: the machines its run recorded, in
@@ -330,9 +352,7 @@ def per_cell_scores(rows: list[dict], tasks: list[str], methods: list[str], swee
     return out
 
 
-def _trained_on(sweep_dir: Path | None, cell: str) -> list[str]:
-    if sweep_dir is None:
-        return []
+def _trained_on(sweep_dir: Path, cell: str) -> list[str]:
     return list(dict.fromkeys(machine_label(m) for m in read_machines(sweep_dir / "runs" / cell)))
 
 
@@ -614,14 +634,15 @@ def _learning_fraction_note(report: dict) -> str:
 
 def _excluded_lines(excluded: list[dict]) -> list[str]:
     """One line per dropped seed, stratum or method; missing eval.json files counted per task and method."""
-    lines, no_eval = [], {}
+    views, no_eval = {}, {}  # the same exclusion in several views is one line naming them
     for e in excluded:
         if e["view"] in ("concept_accuracy", "per_object"):
             stale = "last query" in e["reason"] or "per-object table" in e["reason"]
             no_eval.setdefault((e["view"], e["task"], e["method"], stale), []).append(e["cell"])
             continue
         what = ", ".join(f"{k} {e[k]}" for k in ("task", "method", "seed", "stratum") if k in e)
-        lines.append(f"- {e['view'].replace('_', ' ')}: {what}: {e['reason']}")
+        views.setdefault((what, e["reason"]), []).append(e["view"].replace("_", " "))
+    lines = [f"- {', '.join(dict.fromkeys(v))}: {what}: {reason}" for (what, reason), v in views.items()]
     stale_why = {
         "concept_accuracy": "whose eval.json holds the last query's accuracy only (written before the first query "
         "was recorded)",
