@@ -15,12 +15,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from conceptact.atomic import atomic_write_bytes
+from conceptact.run_layout import MACHINES_FILE
 from conceptact.threads import available_cores
 
 if TYPE_CHECKING:
     import torch
 
-MACHINES_FILE = "machines.jsonl"
 CPU_FEATURES = ("avx2", "avx512f", "avx512_bf16", "amx_bf16")  # what torch's CPU kernels dispatch on
 
 

@@ -10,8 +10,9 @@ from conceptact.cli.main import main
 from conceptact.experiments.results_table import FAILED, OK, ResultsTable
 from conceptact.experiments.sweep import record_sweep
 from conceptact.experiments.sweep_config import SweepConfig
-from conceptact.experiments.sweep_export import EVALS, OPTIONAL_CELL_FILES, export_sweep
+from conceptact.experiments.sweep_export import export_sweep
 from conceptact.experiments.sweep_status import sweep_status
+from conceptact.run_layout import EVALS_DIR as EVALS
 
 SWEEP = dict(name="carry", tasks=["sorting"], methods=["act", "conceptact"], fractions=[1.0], seeds=[0, 1], steps=100)
 CELL_FILES = ["config.json", "eval.json", "evals/step_0000050.json", "evals/step_0000100.json", "metrics.jsonl"]
@@ -152,13 +153,6 @@ def test_cli_export(study, tmp_path, capsys):
     assert f"{dest}: 2 finished cells (2 new, 0 updated, 0 unchanged" in out and f"report {dest}" in out
     assert main(["sweep", str(sweep_file), "--out", str(study), "--export", str(dest), "--status"]) == 2
     assert "--status and --export" in capsys.readouterr().err
-
-
-def test_the_exported_evaluations_folder_is_the_trainers():
-    from conceptact.machine import MACHINES_FILE
-    from conceptact.training.trainer import EVALS_DIR
-
-    assert EVALS == EVALS_DIR and OPTIONAL_CELL_FILES == (MACHINES_FILE,)
 
 
 def test_the_machines_a_cell_trained_on_travel_with_it_when_recorded(study, tmp_path):

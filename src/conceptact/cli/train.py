@@ -84,8 +84,9 @@ def run(args) -> int:
 
 def stopped_at(cfg) -> str:
     """Where a stopped run can go on from: its last checkpoint, and the command that resumes it."""
+    from conceptact.run_layout import eval_path
     from conceptact.training.checkpoint import CheckpointError, last_checkpoint
-    from conceptact.training.trainer import eval_due, eval_path
+    from conceptact.training.trainer import eval_due
 
     run = Path(cfg.out)
     try:

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from conceptact.experiments.results_table import OK
+from conceptact.run_layout import EVAL_FILE
 
 
 def first_query_accuracy(result: dict) -> dict[str, float] | None:
@@ -53,7 +54,7 @@ def final_evals(sweep_dir: Path, rows: list[dict]) -> list[CellEval]:
     finished = {r["cell"]: (r["task"], r["method"], r["policy"]) for r in rows if r["status"] == OK}
     out = []
     for cell, (task, method, policy) in finished.items():
-        path = sweep_dir / "runs" / cell / "eval.json"
+        path = sweep_dir / "runs" / cell / EVAL_FILE
         try:
             result = json.loads(path.read_text())
             if not isinstance(result, dict):

@@ -16,8 +16,7 @@ from typing import Any
 
 from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments.results_table import FAILED, OK
-
-EVAL_FILE = "eval.json"  # the cell's last evaluation, in `conceptact eval`'s format
+from conceptact.run_layout import EVAL_FILE, eval_paths, last_pointer
 
 
 @dataclass
@@ -68,7 +67,7 @@ def _train(job: CellJob) -> None:
     run_dir = Path(cfg.out)
     if (run_dir / EVAL_FILE).is_file():
         return  # finished (its rows may just not have reached the table)
-    if (run_dir / "checkpoints" / "last").is_file():
+    if last_pointer(run_dir).is_file():
         _, policy = load_run_config(run_dir)
         train(cfg, resume=True, policy_config_dict=policy)
     else:
@@ -79,24 +78,20 @@ def _train(job: CellJob) -> None:
 
 
 def last_eval(run_dir: Path) -> Path | None:
-    from conceptact.training.trainer import EVALS_DIR
-
-    paths = sorted((run_dir / EVALS_DIR).glob("step_*.json"))
-    return paths[-1] if paths else None
+    paths = eval_paths(run_dir)
+    return paths[-1][1] if paths else None
 
 
 def read_rows(run_dir: Path, labels: dict[str, Any]) -> list[dict[str, Any]]:
     """One row per evaluation the run logged: its per-episode scores, and the hold-out loss at that step."""
     from conceptact.experiments.report_evals import first_query_accuracy
     from conceptact.training.logger import read_metrics
-    from conceptact.training.trainer import EVALS_DIR
 
     records = read_metrics(run_dir)
     val = {r["step"]: r for r in records if r["split"] == "val"}
     timing = {r["step"]: r for r in records if r["split"] == "eval"}
     rows = []
-    for path in sorted((run_dir / EVALS_DIR).glob("step_*.json")):
-        step = int(path.stem.removeprefix("step_"))
+    for step, path in eval_paths(run_dir):
         result = json.loads(path.read_text())
         episodes = result["episodes"]
         accuracy = list((first_query_accuracy(result) or {}).values())

@@ -23,10 +23,10 @@ from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments.results_table import OK, RESULTS_FILE, ResultsTable
 from conceptact.experiments.sweep import SWEEP_FILE, differing_settings, saved_sweep, union_grid
 from conceptact.experiments.sweep_config import sorting_rule
+from conceptact.run_layout import CONFIG_FILE, EVAL_FILE, EVALS_DIR, MACHINES_FILE, METRICS_FILE, eval_paths
 
-CELL_FILES = ("config.json", "eval.json", "metrics.jsonl")  # and every EVALS/step_*.json
-OPTIONAL_CELL_FILES = ("machines.jsonl",)  # where it trained (conceptact.machine.MACHINES_FILE); older runs lack it
-EVALS = "evals"  # the trainer's EVALS_DIR (a test ties the two; importing the trainer here would load torch)
+CELL_FILES = (CONFIG_FILE, EVAL_FILE, METRICS_FILE)  # and every periodic evaluation
+OPTIONAL_CELL_FILES = (MACHINES_FILE,)  # where it trained; older runs lack it
 
 
 @dataclass
@@ -91,10 +91,10 @@ def _cell_files(out: Path, cell: str) -> dict[str, Path]:
     run = out / "runs" / cell
     files = {name: run / name for name in CELL_FILES}
     files.update({name: run / name for name in OPTIONAL_CELL_FILES if (run / name).is_file()})
-    files.update({f"{EVALS}/{p.name}": p for p in sorted((run / EVALS).glob("step_*.json"))})
+    files.update({f"{EVALS_DIR}/{p.name}": p for _, p in eval_paths(run)})
     missing = [str(p) for p in files.values() if not p.is_file()]
-    if not any(name.startswith(f"{EVALS}/") for name in files):
-        missing.append(str(run / EVALS / "step_*.json"))
+    if not any(name.startswith(f"{EVALS_DIR}/") for name in files):
+        missing.append(str(run / EVALS_DIR / "step_*.json"))
     if missing:
         raise FileNotFoundError(
             f"{out / RESULTS_FILE} lists {cell} as finished, but its run lacks {', '.join(missing)}: its run "
@@ -113,8 +113,8 @@ def _copy_cell(files: dict[str, Path], target: Path) -> bool:
         if not path.is_file() or path.read_bytes() != data:
             atomic_write_bytes(path, data)
             changed = True
-    for stale in (target / EVALS).glob("step_*.json"):
-        if f"{EVALS}/{stale.name}" not in files:
+    for _, stale in eval_paths(target):
+        if f"{EVALS_DIR}/{stale.name}" not in files:
             stale.unlink()
             changed = True
     return changed

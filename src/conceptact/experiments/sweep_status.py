@@ -22,6 +22,7 @@ from pathlib import Path
 from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
 from conceptact.experiments.sweep import SWEEP_FILE, protocol_conflict, saved_sweep
 from conceptact.experiments.sweep_config import SweepConfig
+from conceptact.run_layout import METRICS_FILE, eval_paths, last_pointer
 
 FINISHED, STARTED, NOT_STARTED = "finished", "started", "not started"
 
@@ -79,7 +80,7 @@ def sweep_status(sweep: SweepConfig, out: str | Path, workers: int) -> dict:
         if status.get(cell.id) == OK:
             cells.append({**entry, "state": FINISHED})
             continue
-        step, checkpoint = _last_logged_step(run / "metrics.jsonl"), _checkpoint_step(run / "checkpoints" / "last")
+        step, checkpoint = _last_logged_step(run / METRICS_FILE), _checkpoint_step(last_pointer(run))
         state = FAILED if status.get(cell.id) == FAILED else STARTED if step is not None else NOT_STARTED
         cells.append({**entry, "state": state, "step": step, "checkpoint": checkpoint})
         cost = _cell_cost(costs.get(cell.task, {}), cell.method.name)
@@ -169,14 +170,14 @@ def _under_way_costs(sweep: SweepConfig, out: Path, status: Mapping[str, str], c
         if cell.task in costs or status.get(cell.id) == OK:
             continue
         run = out / "runs" / cell.id
-        trained = _last_train_time(run / "metrics.jsonl")
+        trained = _last_train_time(run / METRICS_FILE)
         if trained is None:
             continue
         t = seen.setdefault(cell.task, {"cells": 0, "steps": 0, "train_s": 0.0, "evaluations": 0, "eval_s": 0.0})
         t["cells"] += 1
         t["steps"] += trained[0]
         t["train_s"] += trained[1]
-        for path in (run / "evals").glob("step_*.json"):
+        for _, path in eval_paths(run):
             wall = _eval_wall_time(path)
             if wall is not None:
                 t["evaluations"] += 1

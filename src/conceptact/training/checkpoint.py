@@ -16,6 +16,7 @@ import torch
 
 from conceptact.atomic import temp_dir_beside
 from conceptact.policies.common.pretrained import CheckpointError, atomic_write_bytes
+from conceptact.run_layout import CHECKPOINTS_DIR, LAST_POINTER, last_pointer
 
 POLICY_DIR = "pretrained_model"
 STATE_FILE = "training_state.pt"
@@ -55,7 +56,7 @@ def save_checkpoint(
     training_data: dict | None = None,
     train_time_s: float | None = None,
 ) -> Path:
-    root = run_dir / "checkpoints"
+    root = run_dir / CHECKPOINTS_DIR
     root.mkdir(parents=True, exist_ok=True)
     final = root / f"{step:07d}"
     tmp = temp_dir_beside(final)
@@ -79,13 +80,13 @@ def save_checkpoint(
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    atomic_write_bytes(root / "last", final.name.encode())
+    atomic_write_bytes(root / LAST_POINTER, final.name.encode())
     return final
 
 
 def prune_checkpoints(run_dir: Path, keep: int) -> None:
     """Delete all but the newest ``keep`` checkpoints (never the one ``checkpoints/last`` names)."""
-    root = run_dir / "checkpoints"
+    root = run_dir / CHECKPOINTS_DIR
     last = last_checkpoint(run_dir).name
     steps = sorted((p for p in root.iterdir() if p.is_dir() and p.name.isdigit()), key=lambda p: int(p.name))
     for path in steps[:-keep] if keep > 0 else []:
@@ -94,10 +95,10 @@ def prune_checkpoints(run_dir: Path, keep: int) -> None:
 
 
 def last_checkpoint(run_dir: Path) -> Path:
-    pointer = run_dir / "checkpoints" / "last"
+    pointer = last_pointer(run_dir)
     if not pointer.is_file():
         raise CheckpointError(f"{run_dir}: no checkpoint to resume from (missing {pointer})")
-    path = run_dir / "checkpoints" / pointer.read_text().strip()
+    path = run_dir / CHECKPOINTS_DIR / pointer.read_text().strip()
     if not (path / STATE_FILE).is_file():
         raise CheckpointError(f"{pointer} names {path}, which has no {STATE_FILE}")
     return path
@@ -124,6 +125,6 @@ def resolve_policy_dir(path: str | Path) -> Path:
         return path
     if (path / POLICY_DIR).is_dir():
         return path / POLICY_DIR
-    if (path / "checkpoints" / "last").is_file():
+    if last_pointer(path).is_file():
         return last_checkpoint(path) / POLICY_DIR
     return path  # let the loader report what is missing

@@ -14,6 +14,7 @@ from typing import Any
 
 from conceptact.choices import Method, Preset, check_choice, check_fields
 from conceptact.evaluation.config import EvalConfig
+from conceptact.run_layout import CONFIG_FILE
 
 LR_SCHEDULES = ("constant", "cosine")
 PRECISIONS = ("auto", "fp32", "bf16")
@@ -161,7 +162,7 @@ def load_run_config(path: str | Path) -> tuple[TrainConfig, dict[str, Any] | Non
     """A saved run config (``RUN_DIR/config.json`` or a file): the training config and the resolved policy."""
     path = Path(path)
     if path.is_dir():
-        path = path / "config.json"
+        path = path / CONFIG_FILE
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no run config there")
     try:

@@ -6,7 +6,7 @@ import json
 import math
 from pathlib import Path
 
-METRICS_FILE = "metrics.jsonl"
+from conceptact.run_layout import METRICS_FILE
 
 
 class MetricsLogger:

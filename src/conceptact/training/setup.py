@@ -14,6 +14,7 @@ from conceptact.constants import ACTION, OBS_STATE, camera_name
 from conceptact.data import EpisodeFrameDataset, LeRobotDataset, combined_stats, split_episodes
 from conceptact.policies import CONCEPT_METHODS, make_config
 from conceptact.policies.act.configuration_act import ACTConfig
+from conceptact.run_layout import CONFIG_FILE
 
 
 @dataclass
@@ -151,7 +152,7 @@ def resolve_eval_target(cfg, datasets: list[LeRobotDataset]):
 
 def check_resumed_rule(run_dir: Path, cfg) -> None:
     """A run is resumed under the rule it started with, or not at all (its evaluations would mix two rules)."""
-    path = run_dir / "config.json"
+    path = run_dir / CONFIG_FILE
     if cfg.eval.task != "sorting" or not path.is_file():
         return
     from conceptact.sim.sorting import LEGACY_RULE

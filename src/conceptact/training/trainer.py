@@ -18,6 +18,7 @@ from tqdm import tqdm
 from conceptact.machine import record_machine
 from conceptact.policies import load_policy, make_policy
 from conceptact.policies.common.pretrained import atomic_write_bytes
+from conceptact.run_layout import CHECKPOINTS_DIR, CONFIG_FILE, METRICS_FILE, eval_path, eval_paths
 from conceptact.seeding import set_seed
 from conceptact.training.checkpoint import (
     POLICY_DIR,
@@ -37,7 +38,7 @@ from conceptact.training.distributed import (
     pick_device,
     shutdown,
 )
-from conceptact.training.logger import METRICS_FILE, MetricsLogger, read_metrics
+from conceptact.training.logger import MetricsLogger, read_metrics
 from conceptact.training.sampler import StepBatchSampler
 from conceptact.training.setup import (
     build_run_data,
@@ -49,8 +50,6 @@ from conceptact.training.setup import (
     simulated_task,
 )
 from conceptact.training.stopping import Interrupted, StopRequest
-
-EVALS_DIR = "evals"  # RUN_DIR/evals/step_NNNNNNN.json: each periodic evaluation's full result
 
 
 @dataclass
@@ -278,13 +277,6 @@ def eval_due(cfg: TrainConfig, done: int) -> bool:
     return bool(cfg.eval_every) and done > 0 and (done % cfg.eval_every == 0 or done == cfg.steps)
 
 
-def eval_path(run_dir: Path, done: int) -> Path:
-    """Where the evaluation at ``done`` keeps every episode's result; its absence at a checkpoint's step where
-    one was due means a stop cut it short.
-    """
-    return run_dir / EVALS_DIR / f"step_{done:07d}.json"
-
-
 def evaluate_in_sim(policy, cfg: TrainConfig, data):
     """One periodic evaluation per ``cfg.eval`` (an ``EvalResult``)."""
     from conceptact.evaluation import evaluate_policy
@@ -312,7 +304,7 @@ def infer_task(schema) -> str:
 
 
 def _prepare_run_dir(run_dir: Path, cfg: TrainConfig, policy_config, data) -> None:
-    if (run_dir / "checkpoints").exists():
+    if (run_dir / CHECKPOINTS_DIR).exists():
         raise FileExistsError(
             f"{run_dir}: already holds a run; use --resume {run_dir} to continue it or choose another --out"
         )
@@ -322,7 +314,7 @@ def _prepare_run_dir(run_dir: Path, cfg: TrainConfig, policy_config, data) -> No
         "policy": policy_config.to_dict(),
         "episodes": {"train": data.train_episodes, "val": data.val_episodes},
     }
-    atomic_write_bytes(run_dir / "config.json", json.dumps(saved, indent=2).encode())
+    atomic_write_bytes(run_dir / CONFIG_FILE, json.dumps(saved, indent=2).encode())
     (run_dir / METRICS_FILE).unlink(missing_ok=True)
     _drop_evals_after(run_dir, -1)  # from an attempt killed before its first checkpoint
 
@@ -343,8 +335,8 @@ def _restore(run_dir: Path, policy, optimizer, scheduler) -> tuple[int, float]:
 
 
 def _drop_evals_after(run_dir: Path, step: int) -> None:
-    for path in (run_dir / EVALS_DIR).glob("step_*.json"):
-        if int(path.stem.removeprefix("step_")) > step:
+    for at, path in eval_paths(run_dir):
+        if at > step:
             path.unlink()
 
 
