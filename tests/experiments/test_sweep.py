@@ -217,6 +217,11 @@ def test_the_cpu_paper_sweep_has_the_five_methods_on_both_tasks_and_the_lambda_v
     for task in study.tasks:  # each task at its demo's data and steps
         own = study.task_settings(task)
         assert (own["episodes_per_config"], own["steps"]) == (DEMO_EPISODES_PER_CONFIG[task], DEMO_STEPS[task])
+    from conceptact.sim.tasks import get_task
+
+    for task in study.tasks:  # each evaluation plays every held-out configuration once (sorting 10, ordering 18)
+        held_out = get_task(task, study.eval.rule).configurations_for("eval")
+        assert study.task_settings(task)["eval"].episodes == len(held_out) and study.eval.split == "eval"
     # a restricted method round-trips through sweep.json; an unrestricted one is written as before
     again = SweepConfig.from_dict(json.loads(json.dumps(study.to_dict())))
     assert again.cells() == cells and "tasks" not in study.to_dict()["methods"][0]
@@ -310,6 +315,10 @@ def test_per_task_settings_reach_their_cells_and_a_task_added_later_brings_its_o
     assert (jobs["ordering"].train["steps"], jobs["ordering"].train["eval_every"]) == (7, 7)
     assert jobs["ordering"].train["save_every"] == 7  # resumes from its own evaluations
     assert [sweep.task_settings(t)["episodes_per_config"] for t in ("sorting", "ordering")] == [2, 2]
+    own_eval = micro(sorting_data, tasks=["sorting", "ordering"], per_task={"ordering": {"eval": {"episodes": 18}}})
+    evals = {c.task: cell_job(own_eval, c, sorting_data, tmp_path).train["eval"] for c in own_eval.cells()}
+    assert (evals["sorting"]["episodes"], evals["ordering"]["episodes"]) == (1, 18)
+    assert evals["ordering"]["max_steps"] == 3 and evals["ordering"]["task"] == "ordering"  # the rest is [eval]'s
     out = tmp_path / "sweep"
     run_sweep(micro(sorting_data, methods=["act"]), out, LocalExecutor(1), progress=False)
     from conceptact.experiments.sweep import record_sweep
@@ -348,6 +357,10 @@ def test_a_task_collects_its_own_number_of_demonstrations(tmp_path, monkeypatch,
         ({"sorting": {"episodes_per_config": 0}}, r"episodes_per_config=0: expected a whole number ≥ 1"),
         ({"sorting": {"train": {"seed": 1}}}, r"\[per_task.sorting.train\]: \['seed'\]"),
         ({"sorting": 5}, "expected a table"),
+        ({"sorting": {"eval": 5}}, r"\[per_task.sorting.eval\]: expected a table"),
+        ({"sorting": {"eval": {"rule": "formula"}}}, r"\[per_task.sorting.eval\]: \['rule'\] are the whole sweep's"),
+        ({"sorting": {"eval": {"episodz": 3}}}, r"\[per_task.sorting.eval\].*episodz"),
+        ({"sorting": {"eval": {"episodes": 0}}}, r"\[per_task.sorting.eval\]: .*episodes=0: expected a whole"),
     ],
 )
 def test_per_task_errors_name_the_task_and_key(sorting_data, per_task, message):

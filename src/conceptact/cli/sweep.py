@@ -7,6 +7,8 @@ the same command to continue an interrupted sweep (``--methods``/``--tasks``: pa
 later; ``--status``: how far it is and the time left, safe beside a running sweep); then ``conceptact report DIR``.
 ``--export DEST`` copies DIR's finished cells, without their weights, into DEST: a sweep directory small enough
 to commit, that ``report`` reads and a sweep resumes from (again as the study goes on: it adds what is new).
+``--restart-task TASK`` begins one task again (after a change to its ``[per_task]`` entry), its old cells set
+aside, the other tasks' kept.
 """
 
 from __future__ import annotations
@@ -49,6 +51,12 @@ def register(sub) -> None:
         metavar="DEST",
         help="copy DIR's finished cells (tables, evaluations, logs; no checkpoints) into DEST; runs nothing",
     )
+    p.add_argument(
+        "--restart-task",
+        metavar="TASK",
+        help="set TASK's cells in DIR aside (into DIR/superseded/, nothing deleted) so that the sweep runs them "
+        "again under the sweep file's [per_task.TASK] entry, keeping the other tasks' cells; runs nothing",
+    )
     p.set_defaults(func=run)
 
 
@@ -60,8 +68,12 @@ def run(args) -> int:
     sweep = load_sweep(args.sweep)
     if args.json and not args.status:
         raise ValueError("--json is for --status (a sweep's own output is its directory: conceptact report DIR)")
-    if args.status and args.export:
-        raise ValueError("--status and --export are two different reads of DIR: ask for one at a time")
+    reads = (("--status", args.status), ("--export", args.export), ("--restart-task", args.restart_task))
+    asked = [flag for flag, on in reads if on]
+    if len(asked) > 1:
+        raise ValueError(f"{' and '.join(asked)} each do one thing to DIR and run nothing: ask for one at a time")
+    if args.restart_task:
+        return _restart(sweep, args)
     if args.status:
         return _status(sweep, args)
     if args.export:
@@ -108,6 +120,19 @@ def _status(sweep, args) -> int:
 
     status = sweep_status(sweep, args.out, args.workers or available_cores())
     print(json.dumps(status, indent=2) if args.json else render_status(status))
+    return 0
+
+
+def _restart(sweep, args) -> int:
+    from conceptact.experiments.sweep_restart import restart_task
+
+    done = restart_task(sweep, args.out, args.restart_task)
+    under = f"its new [per_task.{done.task}] entry {done.entry}" if done.changed else "the same settings (unchanged)"
+    print(
+        f"{args.out}: {done.task}'s {done.finished} finished and {done.other} other cells set aside in {done.aside}; "
+        f"the sweep runs them again under {under}, the other tasks' cells are kept"
+    )
+    print(f"next: conceptact sweep {args.sweep} --out {args.out}")
     return 0
 
 

@@ -207,7 +207,7 @@ def cell_job(sweep: SweepConfig, cell: Cell, dataset: Path, out: Path) -> CellJo
             "out": str(run_dir(out, cell)),
             "policy": {**own["policy"], **cell.method.overrides},
             "eval_every": every,
-            "eval": sweep.eval.replace(task=cell.task),
+            "eval": own["eval"].replace(task=cell.task),
             "val_every": train.get("val_every", every),  # a hold-out loss beside each evaluation
             "save_every": train.get("save_every", every),  # resume from the last evaluation
             "keep_checkpoints": train.get("keep_checkpoints", 1),

@@ -27,8 +27,10 @@
 
     [policy]                                     # policy overrides for every method
     [train]                                      # other TrainConfig fields (lr_schedule, precision, device, …)
-    [per_task.ordering]                          # optional: steps, eval_every, policy, train and
+    [per_task.ordering]                          # optional: steps, eval_every, policy, train, eval and
     steps = 12000                                # episodes_per_config (its demonstrations) for one task
+    [per_task.ordering.eval]                     # [eval] fields for this task's evaluations (not its rule)
+    episodes = 18
 
 Everything but the grid (tasks, methods, fractions, seeds) is the sweep's *protocol*: a sweep directory
 keeps the protocol it was started with (``sweep.json``), so cells trained under different settings never
@@ -55,7 +57,9 @@ else:  # pragma: no cover - Python 3.10
 PAPER_FRACTIONS = (0.33, 0.5, 0.66, 0.83, 1.0)
 PAPER_SEEDS = (42, 123, 456, 100, 101, 102, 103, 104, 105, 106)
 GRID_FIELDS = ("tasks", "methods", "fractions", "seeds")
-PER_TASK_KEYS = ("steps", "eval_every", "policy", "train", "episodes_per_config")
+PER_TASK_KEYS = ("steps", "eval_every", "policy", "train", "eval", "episodes_per_config")
+# Decided once for the whole sweep: the rule the demonstrations are collected and scored under, and the task.
+SWEEP_WIDE_EVAL = ("task", "rule")
 
 
 @dataclass(frozen=True)
@@ -117,10 +121,11 @@ class SweepConfig:
     data: DataSpec = field(default_factory=DataSpec)
     policy: dict[str, Any] = field(default_factory=dict)
     train: dict[str, Any] = field(default_factory=dict)
-    # {task: {steps, eval_every, policy, train, episodes_per_config}} over the values above, for a task whose
-    # demo learns with settings of its own (e.g. ordering's longer training, its demonstrations per
-    # configuration). Each task's entry is part of that task's protocol: a task added to the grid later
-    # brings its entry, an entry of a task already run is kept.
+    # {task: {steps, eval_every, policy, train, eval, episodes_per_config}} over the values above, for a task
+    # whose demo learns with settings of its own (e.g. ordering's longer training, its demonstrations per
+    # configuration, an evaluation of each of its held-out configurations). Each task's entry is part of that
+    # task's protocol: a task added to the grid later brings its entry, an entry of a task already run is kept
+    # (``--restart-task`` begins that task again under a changed one).
     per_task: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -156,7 +161,7 @@ class SweepConfig:
             raise ValueError(f"sweep fractions: {list(self.fractions)} are not distinct to two decimals (cell ids)")
         if self.steps < 1 or self.eval_every < 1 or self.batch_size < 1:
             raise ValueError("sweep: steps, eval_every and batch_size must be ≥ 1")
-        _check_per_task(self.per_task)
+        _check_per_task(self.per_task, self.eval)
         for m in self.methods:
             if m.tasks is not None and not set(m.tasks) <= set(self.tasks):
                 raise ValueError(f"sweep method {m.name!r}: tasks {list(m.tasks)} not all among {list(self.tasks)}")
@@ -173,8 +178,8 @@ class SweepConfig:
             raise ValueError(f"sweep [data.paths]: {missing} are not among the sweep's tasks {list(self.tasks)}")
 
     def task_settings(self, task: str) -> dict[str, Any]:
-        """steps, eval_every, policy, train and episodes_per_config for ``task``'s cells: the sweep's, its
-        [per_task] entry over them.
+        """steps, eval_every, policy, train, eval (an ``EvalConfig``) and episodes_per_config for ``task``'s
+        cells: the sweep's, its [per_task] entry over them.
         """
         own = self.per_task.get(task, {})
         return {
@@ -183,6 +188,7 @@ class SweepConfig:
             "eval_every": own.get("eval_every", self.eval_every),
             "policy": {**self.policy, **own.get("policy", {})},
             "train": {**self.train, **own.get("train", {})},
+            "eval": self.eval.replace(**own.get("eval", {})),
         }
 
     # --- the grid --------------------------------------------------------------------------------------
@@ -242,7 +248,7 @@ def cell_id(task: str, method: str, fraction: float, seed: int) -> str:
     return f"{task}/{method}/f{fraction:.2f}/s{seed}"
 
 
-def _check_per_task(per_task: dict[str, Any]) -> None:
+def _check_per_task(per_task: dict[str, Any], sweep_eval: EvalConfig) -> None:
     for task, settings in per_task.items():
         check_choice(f"sweep [per_task] {task!r}", task, TaskName)
         if not isinstance(settings, dict):
@@ -253,6 +259,21 @@ def _check_per_task(per_task: dict[str, Any]) -> None:
         for key in ("steps", "eval_every", "episodes_per_config"):
             if key in settings and (not isinstance(settings[key], int) or settings[key] < 1):
                 raise ValueError(f"sweep [per_task.{task}] {key}={settings[key]!r}: expected a whole number ≥ 1")
+        own_eval = settings.get("eval", {})
+        if not isinstance(own_eval, dict):
+            raise ValueError(f"sweep [per_task.{task}.eval]: expected a table of evaluation fields")
+        wide = sorted(set(own_eval) & set(SWEEP_WIDE_EVAL))
+        if wide:
+            raise ValueError(
+                f"sweep [per_task.{task}.eval]: {wide} are the whole sweep's (its [eval] table): the demonstrations "
+                "are collected under its rule, and a cell's task is its own"
+            )
+        where = f"sweep [per_task.{task}.eval]"
+        check_fields(where, own_eval, EvalConfig, "evaluation field")
+        try:
+            EvalConfig.from_dict({**sweep_eval.to_dict(), **own_eval}, where=where)
+        except ValueError as err:
+            raise ValueError(f"{where}: {err}") from err
 
 
 def _data_spec(data: dict[str, Any]) -> DataSpec:
