@@ -58,7 +58,7 @@ def study(tmp_path) -> Path:
 
 def test_a_changed_task_entry_is_refused_until_that_task_restarts_and_the_other_task_is_kept(study):
     changed = two_tasks(eval={"episodes": 18})
-    with pytest.raises(ValueError, match=r"other settings \(per_task differ"):
+    with pytest.raises(ValueError, match=r"\(per_task differ.*or begin ordering again with --restart-task ordering"):
         record_sweep(changed, study)
     sorting_before = [r for r in ResultsTable(study).rows() if r["task"] == "sorting"]
 

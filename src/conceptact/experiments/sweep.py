@@ -139,12 +139,17 @@ def protocol_conflict(saved: dict, current: dict, out: Path) -> str | None:
             f"set [eval] rule = {sorting_rule(saved)!r} to continue that study"
         )
     differ = differing_settings(saved, current)
-    if differ:
-        return (
-            f"{out} holds a sweep run with other settings ({', '.join(differ)} differ from {path}); "
-            "its results would not be comparable: choose another --out, or restore the sweep file"
-        )
-    return None
+    if not differ:
+        return None
+    restart = ""
+    if differ == ["per_task"]:  # one task's own entry: that task alone can begin again
+        entries = saved.get("per_task") or {}, current.get("per_task") or {}
+        tasks = [t for t in saved.get("tasks", []) if entries[0].get(t, {}) != entries[1].get(t, {})]
+        restart = "".join(f", or begin {t} again with --restart-task {t} (the other tasks' cells kept)" for t in tasks)
+    return (
+        f"{out} holds a sweep run with other settings ({', '.join(differ)} differ from {path}); "
+        f"its results would not be comparable: choose another --out, or restore the sweep file{restart}"
+    )
 
 
 def differing_settings(saved: dict, current: dict) -> list[str]:
