@@ -217,16 +217,21 @@ def test_the_cpu_paper_sweep_has_the_five_methods_on_both_tasks_and_the_lambda_v
     for task in study.tasks:  # each task at its demo's data and steps
         own = study.task_settings(task)
         assert (own["episodes_per_config"], own["steps"]) == (DEMO_EPISODES_PER_CONFIG[task], DEMO_STEPS[task])
-    from conceptact.sim.tasks import get_task
-
-    for task in study.tasks:  # each evaluation plays every held-out configuration once (sorting 10, ordering 18)
-        held_out = get_task(task, study.eval.rule).configurations_for("eval")
-        assert study.task_settings(task)["eval"].episodes == len(held_out) and study.eval.split == "eval"
     # a restricted method round-trips through sweep.json; an unrestricted one is written as before
     again = SweepConfig.from_dict(json.loads(json.dumps(study.to_dict())))
     assert again.cells() == cells and "tasks" not in study.to_dict()["methods"][0]
     with pytest.raises(ValueError, match="not all among"):
         SweepConfig(tasks=("sorting",), methods=[{"name": "x", "policy": "act", "tasks": ["ordering"]}])
+
+
+@pytest.mark.parametrize("name", ["cpu-paper", "paper"])
+def test_the_studies_evaluate_every_held_out_configuration_once(name):
+    from conceptact.sim.tasks import get_task
+
+    study = load_sweep(name)
+    for task in study.tasks:  # sorting 10, ordering 18: the first 10 of ordering's would leave 2 object sets out
+        held_out = get_task(task, study.eval.rule).configurations_for("eval")
+        assert study.task_settings(task)["eval"].episodes == len(held_out) and study.eval.split == "eval"
 
 
 def test_part_of_the_grid_now_the_rest_later(tmp_path, sorting_data):
