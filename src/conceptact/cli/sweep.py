@@ -55,7 +55,8 @@ def register(sub) -> None:
         "--restart-task",
         metavar="TASK",
         help="set TASK's cells in DIR aside (into DIR/superseded/, nothing deleted) so that the sweep runs them "
-        "again under the sweep file's [per_task.TASK] entry, keeping the other tasks' cells; runs nothing",
+        "again under the sweep file's [per_task.TASK] entry, keeping the other tasks' cells; runs nothing (stop a "
+        "sweep running in DIR first)",
     )
     p.set_defaults(func=run)
 
