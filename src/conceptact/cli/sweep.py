@@ -69,8 +69,8 @@ def run(args) -> int:
     sweep = load_sweep(args.sweep)
     if args.json and not args.status:
         raise ValueError("--json is for --status (a sweep's own output is its directory: conceptact report DIR)")
-    reads = (("--status", args.status), ("--export", args.export), ("--restart-task", args.restart_task))
-    asked = [flag for flag, on in reads if on]
+    actions = (("--status", args.status), ("--export", args.export), ("--restart-task", args.restart_task))
+    asked = [flag for flag, on in actions if on]
     if len(asked) > 1:
         raise ValueError(f"{' and '.join(asked)} each do one thing to DIR and run nothing: ask for one at a time")
     if args.restart_task:

@@ -114,10 +114,15 @@ def _wanted(sweep: SweepConfig, methods: Sequence[str] | None, tasks: Sequence[s
     return lambda c: (methods is None or c.method.name in methods) and (tasks is None or c.task in tasks)
 
 
+def as_saved(sweep: SweepConfig) -> dict:
+    """The sweep as its ``sweep.json`` holds it (tuples as lists): comparable with a saved one."""
+    return json.loads(json.dumps(sweep.to_dict()))
+
+
 def record_sweep(sweep: SweepConfig, out: Path) -> None:
     """Write ``sweep.json``; a directory started with another protocol is refused, naming what differs."""
     path = out / SWEEP_FILE
-    current = json.loads(json.dumps(sweep.to_dict()))  # tuples as lists: comparable with the saved JSON
+    current = as_saved(sweep)
     saved = saved_sweep(path)
     if saved is not None:
         conflict = protocol_conflict(saved, current, out)

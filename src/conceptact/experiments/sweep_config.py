@@ -271,7 +271,7 @@ def _check_per_task(per_task: dict[str, Any], sweep_eval: EvalConfig) -> None:
         where = f"sweep [per_task.{task}.eval]"
         check_fields(where, own_eval, EvalConfig, "evaluation field")
         try:
-            EvalConfig.from_dict({**sweep_eval.to_dict(), **own_eval}, where=where)
+            sweep_eval.replace(**own_eval)  # as task_settings builds it
         except ValueError as err:
             raise ValueError(f"{where}: {err}") from err
 

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments.results_table import OK, ResultsTable
-from conceptact.experiments.sweep import SWEEP_FILE, protocol_conflict, saved_sweep
+from conceptact.experiments.sweep import SWEEP_FILE, as_saved, protocol_conflict, saved_sweep
 from conceptact.experiments.sweep_config import SweepConfig
 
 SUPERSEDED_DIR = "superseded"
@@ -46,7 +46,7 @@ def restart_task(sweep: SweepConfig, out: str | Path, task: str) -> RestartSumma
     saved = saved_sweep(path)
     if saved is None:
         raise FileNotFoundError(f"--restart-task {task}: {path} not found; {out} is not a sweep directory")
-    current = json.loads(json.dumps(sweep.to_dict()))  # tuples as lists, as the saved JSON has them
+    current = as_saved(sweep)
     entry = current.get("per_task", {}).get(task, {})
     renewed = {**saved, "per_task": {**(saved.get("per_task") or {}), task: entry}}
     if not entry:
@@ -65,8 +65,9 @@ def restart_task(sweep: SweepConfig, out: str | Path, task: str) -> RestartSumma
     atomic_write_bytes(aside / SWEEP_FILE, path.read_bytes())
     ResultsTable(aside).write(theirs, what=f"{task}'s rows")
     finished = {r["cell"] for r in theirs if r["status"] == OK}
-    started = {str(p.relative_to(out / "runs")) for p in runs.glob("*/*/*") if p.is_dir()} if runs.is_dir() else set()
+    started = set()  # run directories: finished, failed or under way
     if runs.is_dir():
+        started = {str(p.relative_to(out / "runs")) for p in runs.glob("*/*/*") if p.is_dir()}
         (aside / "runs").mkdir()
         shutil.move(str(runs), str(aside / "runs" / task))
     table.write([r for r in rows if r["task"] != task], what=f"the rows of the tasks other than {task}")

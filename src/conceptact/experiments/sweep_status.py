@@ -20,7 +20,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
-from conceptact.experiments.sweep import SWEEP_FILE, protocol_conflict, saved_sweep
+from conceptact.experiments.sweep import SWEEP_FILE, as_saved, protocol_conflict, saved_sweep
 from conceptact.experiments.sweep_config import SweepConfig
 from conceptact.run_layout import METRICS_FILE, eval_paths, last_pointer
 
@@ -158,7 +158,7 @@ def render_status(status: Mapping) -> str:
 def _refusal(sweep: SweepConfig, out: Path) -> str | None:
     """Why rerunning this sweep on ``out`` would be refused (it was started with another protocol), or None."""
     saved = saved_sweep(out / SWEEP_FILE)
-    return None if saved is None else protocol_conflict(saved, json.loads(json.dumps(sweep.to_dict())), out)
+    return None if saved is None else protocol_conflict(saved, as_saved(sweep), out)
 
 
 def _under_way_costs(sweep: SweepConfig, out: Path, status: Mapping[str, str], costs: Mapping) -> dict:
