@@ -42,7 +42,8 @@ def register(sub) -> None:
     p.add_argument(
         "--status",
         action="store_true",
-        help="say how far DIR has come and the time left (from its finished cells' cost); runs nothing",
+        help="say how far DIR has come, whether a sweep is running in it, and the time left (from its finished "
+        "cells' cost); runs nothing",
     )
     p.add_argument("--json", action="store_true", help="with --status: print it as JSON")
     p.add_argument(
@@ -55,8 +56,8 @@ def register(sub) -> None:
         "--restart-task",
         metavar="TASK",
         help="set TASK's cells in DIR aside (into DIR/superseded/, nothing deleted) so that the sweep runs them "
-        "again under the sweep file's [per_task.TASK] entry, keeping the other tasks' cells; runs nothing (stop a "
-        "sweep running in DIR first)",
+        "again under the sweep file's [per_task.TASK] entry, keeping the other tasks' cells; runs nothing (refused "
+        "while a sweep runs in DIR: stop it first)",
     )
     p.set_defaults(func=run)
 

@@ -7,11 +7,13 @@ A sweep directory::
     datasets/<task>/    the demonstrations, collected once (or the paths the sweep file names)
     runs/<task>/<method>/f<fraction>/s<seed>/   each cell's training run (config, metrics, checkpoints,
                         evals/step_N.json, eval.json = its last evaluation)
+    .sweep.driver.json  who is writing to the directory now, while a driver, restart or export runs
 
 Rerunning the same command skips cells the table holds as finished, resumes a cell that was interrupted
 from its last checkpoint (checkpoints are written at every evaluation, only the newest kept), and retries
-cells recorded as failed. ``methods``/``tasks`` run part of the grid now (what no open question can change
-first, say); the protocol is the whole sweep's either way, and a later run without them does the rest.
+cells recorded as failed. One driver at a time: a second on the same directory is refused (``sweep_lock``).
+``methods``/``tasks`` run part of the grid now (what no open question can change first, say); the protocol
+is the whole sweep's either way, and a later run without them does the rest.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments.results_table import FAILED, OK, ResultsTable
 from conceptact.experiments.sweep_cell import CellJob, CellOutcome
 from conceptact.experiments.sweep_config import GRID_FIELDS, Cell, SweepConfig, protocol, sorting_rule
+from conceptact.experiments.sweep_lock import holding
 
 SWEEP_FILE = "sweep.json"
 
@@ -56,42 +59,44 @@ def run_sweep(
     start = time.perf_counter()
     out = Path(out)
     wanted = _wanted(sweep, methods, tasks)  # checked before anything is written
-    record_sweep(sweep, out)
-    table = ResultsTable(out / "results.parquet")
-    finished = table.cells(OK)  # reads (and checks) the table before any training starts
-    cells = sweep.cells()
-    unfinished = [c for c in cells if c.id not in finished]
-    todo = [c for c in unfinished if wanted(c)]
-    datasets = {task: _dataset(sweep, task, out, progress) for task in sweep.tasks if any(c.task == task for c in todo)}
-    jobs = [cell_job(sweep, c, datasets[c.task], out) for c in todo]
-    labels = {j.cell: j.labels for j in jobs}
-    failed: list[tuple[str, str]] = []
-    done_now = 0
-    bar = _bar(len(cells), len(cells) - len(unfinished), progress)  # cells left for later are not done
-    later = f"; {len(unfinished) - len(todo)} left for later" if len(todo) < len(unfinished) else ""
-    print(
-        f"{len(cells)} cells, {len(cells) - len(unfinished)} already finished; "
-        f"running {len(todo)} ({executor.describe()}){later}"
-    )
+    with holding(out, f"sweep {sweep.name!r}"):  # a second driver would train the same cells into the same runs
+        record_sweep(sweep, out)
+        table = ResultsTable(out / "results.parquet")
+        finished = table.cells(OK)  # reads (and checks) the table before any training starts
+        cells = sweep.cells()
+        unfinished = [c for c in cells if c.id not in finished]
+        todo = [c for c in unfinished if wanted(c)]
+        needed = [task for task in sweep.tasks if any(c.task == task for c in todo)]
+        datasets = {task: _dataset(sweep, task, out, progress) for task in needed}
+        jobs = [cell_job(sweep, c, datasets[c.task], out) for c in todo]
+        labels = {j.cell: j.labels for j in jobs}
+        failed: list[tuple[str, str]] = []
+        done_now = 0
+        bar = _bar(len(cells), len(cells) - len(unfinished), progress)  # cells left for later are not done
+        later = f"; {len(unfinished) - len(todo)} left for later" if len(todo) < len(unfinished) else ""
+        print(
+            f"{len(cells)} cells, {len(cells) - len(unfinished)} already finished; "
+            f"running {len(todo)} ({executor.describe()}){later}"
+        )
 
-    def on_done(outcome: CellOutcome) -> None:
-        nonlocal done_now
-        table.replace_cell(outcome.cell, outcome.table_rows(labels[outcome.cell]))
-        if outcome.status == FAILED:
-            failed.append((outcome.cell, outcome.error or ""))
-            _write(f"failed {outcome.cell}: {outcome.error}", bar)
-        else:
-            done_now += 1
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(failed=len(failed), last=outcome.cell)
+        def on_done(outcome: CellOutcome) -> None:
+            nonlocal done_now
+            table.replace_cell(outcome.cell, outcome.table_rows(labels[outcome.cell]))
+            if outcome.status == FAILED:
+                failed.append((outcome.cell, outcome.error or ""))
+                _write(f"failed {outcome.cell}: {outcome.error}", bar)
+            else:
+                done_now += 1
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(failed=len(failed), last=outcome.cell)
 
-    try:
-        if jobs:
-            executor.run(jobs, on_done)
-    finally:
-        if bar is not None:
-            bar.close()
+        try:
+            if jobs:
+                executor.run(jobs, on_done)
+        finally:
+            if bar is not None:
+                bar.close()
     return SweepSummary(
         cells=len(cells),
         skipped=len(cells) - len(unfinished),

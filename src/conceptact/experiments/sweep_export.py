@@ -23,6 +23,7 @@ from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments.results_table import OK, RESULTS_FILE, ResultsTable
 from conceptact.experiments.sweep import SWEEP_FILE, differing_settings, saved_sweep, union_grid
 from conceptact.experiments.sweep_config import sorting_rule
+from conceptact.experiments.sweep_lock import holding
 from conceptact.run_layout import CONFIG_FILE, EVAL_FILE, EVALS_DIR, MACHINES_FILE, METRICS_FILE, eval_paths
 
 CELL_FILES = (CONFIG_FILE, EVAL_FILE, METRICS_FILE)  # and every periodic evaluation
@@ -45,30 +46,30 @@ def export_sweep(out: str | Path, dest: str | Path) -> ExportSummary:
     study = saved_sweep(out / SWEEP_FILE)
     if study is None:
         raise FileNotFoundError(f"{out / SWEEP_FILE}: not found; {out} is not a sweep directory (nothing to export)")
-    earlier = saved_sweep(dest / SWEEP_FILE)
-    if earlier is not None:
-        _refuse_another_study(earlier, study, out, dest)
-        study = union_grid(earlier, study)
-
     rows = [r for r in ResultsTable(out).rows() if r["status"] == OK]
     cells = sorted({r["cell"] for r in rows})
     sources = {cell: _cell_files(out, cell) for cell in cells}  # every file checked before anything is written
-    exported = [r for r in ResultsTable(dest).rows() if r["status"] == OK]
-    before = {r["cell"] for r in exported}
-    kept_rows = [r for r in exported if r["cell"] not in sources]
+    with holding(dest, f"an export from {out}"):  # a sweep running in dest would write beside it
+        earlier = saved_sweep(dest / SWEEP_FILE)
+        if earlier is not None:
+            _refuse_another_study(earlier, study, out, dest)
+            study = union_grid(earlier, study)
+        exported = [r for r in ResultsTable(dest).rows() if r["status"] == OK]
+        before = {r["cell"] for r in exported}
+        kept_rows = [r for r in exported if r["cell"] not in sources]
 
-    new = updated = unchanged = 0
-    for cell, files in sources.items():
-        changed = _copy_cell(files, dest / "runs" / cell)
-        if cell not in before:
-            new += 1
-        elif changed:
-            updated += 1
-        else:
-            unchanged += 1
-    atomic_write_bytes(dest / SWEEP_FILE, json.dumps(study, indent=2).encode())
-    ResultsTable(dest).write(kept_rows + rows)
-    kept = len({r["cell"] for r in kept_rows})
+        new = updated = unchanged = 0
+        for cell, files in sources.items():
+            changed = _copy_cell(files, dest / "runs" / cell)
+            if cell not in before:
+                new += 1
+            elif changed:
+                updated += 1
+            else:
+                unchanged += 1
+        atomic_write_bytes(dest / SWEEP_FILE, json.dumps(study, indent=2).encode())
+        ResultsTable(dest).write(kept_rows + rows)
+        kept = len({r["cell"] for r in kept_rows})
     return ExportSummary(cells=len(cells) + kept, new=new, updated=updated, unchanged=unchanged, kept=kept)
 
 

@@ -8,7 +8,7 @@ again under the new entry, and keeps every other task's, whose protocol is uncha
 unchanged it simply begins the task again, e.g. after a fix to its simulation). Nothing is deleted:
 the task's runs (checkpoints included), its rows of the results table and the sweep.json they ran under move
 to ``DIR/superseded/TASK-<UTC time>/``. The demonstrations stay: a dataset that no longer fits is collected
-again by the sweep as usual. Stop any sweep running in DIR first.
+again by the sweep as usual. A sweep running in DIR is refused (``sweep_lock``): stop it first.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments.results_table import OK, ResultsTable
 from conceptact.experiments.sweep import SWEEP_FILE, as_saved, protocol_conflict, saved_sweep
 from conceptact.experiments.sweep_config import SweepConfig
+from conceptact.experiments.sweep_lock import holding
 
 SUPERSEDED_DIR = "superseded"
 
@@ -43,34 +44,35 @@ def restart_task(sweep: SweepConfig, out: str | Path, task: str) -> RestartSumma
         known = ", ".join(sweep.tasks)
         raise ValueError(f"--restart-task {task}: not a task of sweep {sweep.name!r} (it has: {known})")
     path = out / SWEEP_FILE
-    saved = saved_sweep(path)
-    if saved is None:
+    if not path.is_file():
         raise FileNotFoundError(f"--restart-task {task}: {path} not found; {out} is not a sweep directory")
-    current = as_saved(sweep)
-    entry = current.get("per_task", {}).get(task, {})
-    renewed = {**saved, "per_task": {**(saved.get("per_task") or {}), task: entry}}
-    if not entry:
-        del renewed["per_task"][task]
-    conflict = protocol_conflict(renewed, current, out)
-    if conflict:
-        raise ValueError(f"--restart-task {task}: more than {task}'s own settings changed, so {conflict}")
+    with holding(out, f"a restart of {task}"):  # a running sweep's workers write into runs/{task}
+        saved = saved_sweep(path)
+        current = as_saved(sweep)
+        entry = current.get("per_task", {}).get(task, {})
+        renewed = {**saved, "per_task": {**(saved.get("per_task") or {}), task: entry}}
+        if not entry:
+            del renewed["per_task"][task]
+        conflict = protocol_conflict(renewed, current, out)
+        if conflict:
+            raise ValueError(f"--restart-task {task}: more than {task}'s own settings changed, so {conflict}")
 
-    table = ResultsTable(out)
-    rows = table.rows()
-    theirs = [r for r in rows if r["task"] == task]
-    runs = out / "runs" / task
-    aside = out / SUPERSEDED_DIR / f"{task}-{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}"
-    aside.mkdir(parents=True)  # a second restart within the same second is refused, not merged
-    # Copies first, then the moves: a restart cut short leaves everything at least once, in DIR or aside.
-    atomic_write_bytes(aside / SWEEP_FILE, path.read_bytes())
-    ResultsTable(aside).write(theirs, what=f"{task}'s rows")
-    finished = {r["cell"] for r in theirs if r["status"] == OK}
-    started = set()  # run directories: finished, failed or under way
-    if runs.is_dir():
-        started = {str(p.relative_to(out / "runs")) for p in runs.glob("*/*/*") if p.is_dir()}
-        (aside / "runs").mkdir()
-        shutil.move(str(runs), str(aside / "runs" / task))
-    table.write([r for r in rows if r["task"] != task], what=f"the rows of the tasks other than {task}")
-    atomic_write_bytes(path, json.dumps(renewed, indent=2).encode())
+        table = ResultsTable(out)
+        rows = table.rows()
+        theirs = [r for r in rows if r["task"] == task]
+        runs = out / "runs" / task
+        aside = out / SUPERSEDED_DIR / f"{task}-{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}"
+        aside.mkdir(parents=True)  # a second restart within the same second is refused, not merged
+        # Copies first, then the moves: a restart cut short leaves everything at least once, in DIR or aside.
+        atomic_write_bytes(aside / SWEEP_FILE, path.read_bytes())
+        ResultsTable(aside).write(theirs, what=f"{task}'s rows")
+        finished = {r["cell"] for r in theirs if r["status"] == OK}
+        started = set()  # run directories: finished, failed or under way
+        if runs.is_dir():
+            started = {str(p.relative_to(out / "runs")) for p in runs.glob("*/*/*") if p.is_dir()}
+            (aside / "runs").mkdir()
+            shutil.move(str(runs), str(aside / "runs" / task))
+        table.write([r for r in rows if r["task"] != task], what=f"the rows of the tasks other than {task}")
+        atomic_write_bytes(path, json.dumps(renewed, indent=2).encode())
     others = {r["cell"] for r in theirs} | started
     return RestartSummary(task, aside, len(finished), len(others - finished), entry, renewed != saved)

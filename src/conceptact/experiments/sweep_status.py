@@ -1,6 +1,7 @@
 """``conceptact sweep FILE --out DIR --status``: how far a sweep directory has come and what the rest should
 cost, read from what the directory holds (the results table, each run's metrics log and last checkpoint).
-It starts nothing and writes nothing, so it is safe beside a running sweep.
+It starts nothing and writes nothing, so it is safe beside a running sweep, and says whether one is running
+(``sweep_lock``).
 
 A cell is *finished* or *failed* as the table says, *started* when its run directory has logged a step (a
 rerun resumes it from its last checkpoint), else *not started*. The time left is estimated from the cost
@@ -22,6 +23,7 @@ from pathlib import Path
 from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
 from conceptact.experiments.sweep import SWEEP_FILE, as_saved, protocol_conflict, saved_sweep
 from conceptact.experiments.sweep_config import SweepConfig
+from conceptact.experiments.sweep_lock import holder
 from conceptact.run_layout import METRICS_FILE, eval_paths, last_pointer
 
 FINISHED, STARTED, NOT_STARTED = "finished", "started", "not started"
@@ -99,6 +101,7 @@ def sweep_status(sweep: SweepConfig, out: str | Path, workers: int) -> dict:
         "dir": str(out),
         "sweep": sweep.name,
         "refused": _refusal(sweep, out),
+        "running": holder(out),  # who writes to DIR now (sweep_lock), or None: nobody
         "cells": len(cells),
         "states": {s: sum(c["state"] == s for c in cells) for s in (FINISHED, FAILED, STARTED, NOT_STARTED)},
         "counts": counts,
@@ -119,6 +122,7 @@ def render_status(status: Mapping) -> str:
     lines = [
         f"{status['dir']} ({status['sweep']}): {status['cells']} cells: {s[FINISHED]} finished, {s[FAILED]} failed, "
         f"{s[STARTED]} started, {s[NOT_STARTED]} not started",
+        _running(status["running"]),
         "",
         f"{'task':<10} {'method':<22} {'finished':>9} {'per cell':>10}",
     ]
@@ -153,6 +157,17 @@ def render_status(status: Mapping) -> str:
     if status["refused"]:
         lines += ["", f"a rerun of this sweep file would be refused: {status['refused']}"]
     return "\n".join(lines)
+
+
+def _running(running: Mapping | None) -> str:
+    if running is None:
+        return "nothing is running in it now"
+    if not running:
+        return "running now: a process that has not said who it is yet"
+    return (
+        f"running now: {running.get('doing')}, process {running.get('pid')} on {running.get('host')} "
+        f"since {running.get('started')}"
+    )
 
 
 def _refusal(sweep: SweepConfig, out: Path) -> str | None:

@@ -1,0 +1,115 @@
+"""One writer per sweep directory at a time.
+
+Two drivers on one directory would train the same cells into the same run directories (each resuming the
+other's checkpoints) and replace each other's rows of the results table; a ``--restart-task`` or an
+``--export`` into a directory whose sweep is running would move or overwrite cells under a live worker.
+Each of them holds an exclusive ``flock`` on the directory itself while it writes, and says who it is in
+``DIR/.sweep.driver.json`` (pid, host, start, command) so that the one refused can be told whom to wait for.
+The kernel drops the lock when its holder exits, however it exits: a killed driver leaves no stale lock,
+only a stale note that nothing reads while the lock is free. ``--status`` and reports only read.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import socket
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+from conceptact.atomic import atomic_write_bytes
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: nothing to hold, as for the concepts file's lock
+    fcntl = None
+
+DRIVER_FILE = ".sweep.driver.json"
+PATIENCE_S = 2.0  # how long a writer waits out a --status probe's moment of shared lock
+
+
+class SweepBusyError(ValueError):
+    """Another process is writing to the sweep directory; nothing was written."""
+
+
+@contextlib.contextmanager
+def holding(out: str | Path, doing: str) -> Iterator[None]:
+    """Hold ``out`` (created if missing) for ``doing`` (what the holder does, for the one refused)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if fcntl is None:
+        yield
+        return
+    fd = os.open(out, os.O_RDONLY)
+    try:
+        if not _take(fd):
+            raise SweepBusyError(
+                f"{out}: {_who(out)} is writing to it; {doing} would write beside it. Wait for it to end, or "
+                "stop it (SIGTERM or Ctrl-C: a sweep keeps its finished cells and its cells' checkpoints), "
+                "then run this again"
+            )
+        note = out / DRIVER_FILE
+        holder = {
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "doing": doing,
+            "command": " ".join(sys.argv),
+        }
+        atomic_write_bytes(note, json.dumps(holder, indent=2).encode())
+        try:
+            yield
+        finally:
+            note.unlink(missing_ok=True)
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _take(fd: int) -> bool:
+    """The exclusive lock, waiting out a ``holder`` probe (a shared lock held for a moment), not a writer."""
+    deadline = time.monotonic() + PATIENCE_S
+    while True:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return True
+        except BlockingIOError:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.05)
+
+
+def holder(out: str | Path) -> dict | None:
+    """Who holds ``out`` now (its ``.sweep.driver.json``), or None when nobody does."""
+    out = Path(out)
+    if fcntl is None or not out.is_dir():
+        return None
+    fd = os.open(out, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)  # granted only while nobody holds it exclusively
+        except BlockingIOError:
+            return _note(out) or {}
+        return None
+    finally:
+        os.close(fd)
+
+
+def _note(out: Path) -> dict | None:
+    try:
+        note = json.loads((out / DRIVER_FILE).read_text())
+    except (OSError, ValueError):  # written just after the lock is taken: a moment may see none yet
+        return None
+    return note if isinstance(note, dict) else None
+
+
+def _who(out: Path) -> str:
+    note = _note(out)
+    if not note:
+        return "another process"
+    return (
+        f"process {note.get('pid')} on {note.get('host')} ({note.get('doing')}, since {note.get('started')}: "
+        f"{note.get('command')})"
+    )
