@@ -1,5 +1,6 @@
 """One writer per sweep directory: a second driver, a restart or an export beside a running sweep is refused."""
 
+import errno
 import json
 import os
 import signal
@@ -113,3 +114,23 @@ def test_status_says_who_is_running_and_the_cli_refuses_a_second_driver(tmp_path
         err = capsys.readouterr().err
         assert f"conceptact sweep: error: {out}: process {os.getpid()}" in err and "then run this again" in err
     assert sweep_status(sweep, out, workers=1)["running"] is None
+
+
+def test_a_filesystem_without_directory_locks_is_said_and_not_fatal(tmp_path, monkeypatch, capsys):
+    def no_lock(fd, operation):  # NFS: flock is a write lock there, which a directory opened to read cannot take
+        raise OSError(errno.EBADF, "Bad file descriptor")
+
+    monkeypatch.setattr(sweep_lock.fcntl, "flock", no_lock)
+    out = tmp_path / "study"
+    with holding(out, "sweep 'held'"):
+        assert json.loads((out / DRIVER_FILE).read_text())["doing"] == "sweep 'held'"
+        assert holder(out) is None
+    assert "does not lock directories, so nothing stops a second sweep" in capsys.readouterr().err
+
+    def broken(fd, operation):
+        raise OSError(errno.EIO, "Input/output error")
+
+    monkeypatch.setattr(sweep_lock.fcntl, "flock", broken)
+    with pytest.raises(OSError, match="Input/output error"):
+        with holding(out, "sweep 'held'"):
+            pass

@@ -6,12 +6,15 @@ other's checkpoints) and replace each other's rows of the results table; a ``--r
 Each of them holds an exclusive ``flock`` on the directory itself while it writes, and says who it is in
 ``DIR/.sweep.driver.json`` (pid, host, start, command) so that the one refused can be told whom to wait for.
 The kernel drops the lock when its holder exits, however it exits: a killed driver leaves no stale lock,
-only a stale note that nothing reads while the lock is free. ``--status`` and reports only read.
+only a stale note that nothing reads while the lock is free. ``--status`` and reports only read. Where the
+filesystem cannot lock a directory (NFS, which a Ray cluster's shared sweep directory may be on), the writer
+says so on stderr and goes on unguarded.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import socket
@@ -28,6 +31,7 @@ except ImportError:  # not POSIX: nothing to hold, as for the concepts file's lo
     fcntl = None
 
 DRIVER_FILE = ".sweep.driver.json"
+_UNSUPPORTED = {errno.EBADF, errno.ENOLCK, errno.EOPNOTSUPP, errno.EINVAL}  # no flock on this filesystem
 PATIENCE_S = 2.0  # how long a writer waits out a --status probe's moment of shared lock
 
 
@@ -45,11 +49,18 @@ def holding(out: str | Path, doing: str) -> Iterator[None]:
         return
     fd = os.open(out, os.O_RDONLY)
     try:
-        if not _take(fd):
+        taken = _take(fd)
+        if taken is False:
             raise SweepBusyError(
                 f"{out}: {_who(out)} is writing to it; {doing} would write beside it. Wait for it to end, or "
                 "stop it (SIGTERM or Ctrl-C: a sweep keeps its finished cells and its cells' checkpoints), "
                 "then run this again"
+            )
+        if taken is None:
+            print(
+                f"{out}: its filesystem does not lock directories, so nothing stops a second sweep, restart or "
+                "export from writing beside this one: run one at a time",
+                file=sys.stderr,
             )
         note = out / DRIVER_FILE
         holder = {
@@ -68,8 +79,11 @@ def holding(out: str | Path, doing: str) -> Iterator[None]:
         os.close(fd)  # releases the lock
 
 
-def _take(fd: int) -> bool:
-    """The exclusive lock, waiting out a ``holder`` probe (a shared lock held for a moment), not a writer."""
+def _take(fd: int) -> bool | None:
+    """The exclusive lock (True), waiting out a ``holder`` probe (a shared lock held for a moment) but not a
+    writer (False); None where the filesystem has no such lock (NFS emulates ``flock`` with write locks,
+    which a directory opened to read cannot take).
+    """
     deadline = time.monotonic() + PATIENCE_S
     while True:
         try:
@@ -79,6 +93,10 @@ def _take(fd: int) -> bool:
             if time.monotonic() >= deadline:
                 return False
             time.sleep(0.05)
+        except OSError as err:
+            if err.errno in _UNSUPPORTED:
+                return None
+            raise
 
 
 def holder(out: str | Path) -> dict | None:
@@ -92,6 +110,10 @@ def holder(out: str | Path) -> dict | None:
             fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)  # granted only while nobody holds it exclusively
         except BlockingIOError:
             return _note(out) or {}
+        except OSError as err:
+            if err.errno in _UNSUPPORTED:
+                return None  # no lock to probe: nobody can be known to hold it
+            raise
         return None
     finally:
         os.close(fd)
