@@ -63,14 +63,14 @@ def holding(out: str | Path, doing: str) -> Iterator[None]:
                 file=sys.stderr,
             )
         note = out / DRIVER_FILE
-        holder = {
+        me = {
             "pid": os.getpid(),
             "host": socket.gethostname(),
             "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "doing": doing,
             "command": " ".join(sys.argv),
         }
-        atomic_write_bytes(note, json.dumps(holder, indent=2).encode())
+        atomic_write_bytes(note, json.dumps(me, indent=2).encode())
         try:
             yield
         finally:
