@@ -24,6 +24,37 @@ ENCODERS: dict[str, tuple[str, dict[str, str]]] = {
     "h264": ("libx264", {"g": "2", "crf": "30"}),
 }
 PIX_FMT = "yuv420p"
+REALTIME = {getattr(os, name) for name in ("SCHED_FIFO", "SCHED_RR") if hasattr(os, name)}
+
+
+def _scheduling(tid: int) -> tuple[int, int] | None:
+    """(policy, real-time priority) of one thread of this process; None where it is gone or unknown."""
+    try:
+        return os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority
+    except (AttributeError, OSError):
+        return None
+
+
+def _demote_realtime_threads(policy: tuple[int, int]) -> None:
+    """Put every thread of this process that runs at a real-time policy back on ``policy``.
+
+    Run as root (a container, a CI runner), SVT-AV1 switches the thread that opens an encoder to
+    SCHED_FIFO at priority 99, and the threads it starts inherit it: the whole process would then run
+    ahead of everything else on the machine, ``nice`` included, to its end (a sweep that collected its
+    dataset kept its workers there and left another process 5 % of the cores). Encoding speed does not
+    need it: the frames come from the simulator at its pace.
+    """
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]
+    for tid in tids:
+        now = _scheduling(tid)
+        if now is not None and now[0] in REALTIME and now != policy:
+            try:
+                os.sched_setscheduler(tid, policy[0], os.sched_param(policy[1]))
+            except OSError:
+                pass  # a thread that ended in between
 
 
 class VideoError(ValueError):
@@ -54,6 +85,7 @@ class VideoFileWriter:
         self._container = av.open(str(self.path), "w", options={"movflags": "faststart"})
         self._stream = self._container.add_stream(encoder, rate=self.fps, options=dict(options))
         self._stream.width, self._stream.height, self._stream.pix_fmt = self.width, self.height, PIX_FMT
+        self._policy = _scheduling(0)  # what the encoder may change when it opens (see _encode)
         self.num_frames = 0
         self.size_bytes = 0  # bytes of packets muxed so far
         self._muxed_packets = 0
@@ -70,9 +102,14 @@ class VideoFileWriter:
             frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(img), format="rgb24")
             frame.pts = self.num_frames
             frame.time_base = fractions.Fraction(1, self.fps)
-            self._mux(self._stream.encode(frame))
+            self._encode(frame)
             self.num_frames += 1
         return start / self.fps, self.num_frames / self.fps
+
+    def _encode(self, frame: av.VideoFrame | None) -> None:
+        self._mux(self._stream.encode(frame))
+        if self._policy is not None and _scheduling(0) != self._policy:
+            _demote_realtime_threads(self._policy)
 
     def _mux(self, packets) -> None:
         for packet in packets:
@@ -93,7 +130,7 @@ class VideoFileWriter:
 
     def close(self) -> None:
         if self._container is not None:
-            self._mux(self._stream.encode())  # flush delayed frames
+            self._encode(None)  # flush delayed frames
             self._container.close()
             self._container = None
 
