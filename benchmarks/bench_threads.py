@@ -1,12 +1,16 @@
 """Training-step time under each thread policy, alone and with a second training process beside it.
 
-    .venv/bin/python benchmarks/bench_threads.py [--method act] [--steps 30] [--rounds 2]
+    .venv/bin/python benchmarks/bench_threads.py [--method act] [--steps 30] [--rounds 2] [--lone] [--nice N]
 
 Each measurement is a fresh interpreter (OpenMP reads its variables once, at start-up) running the
 trainer's ``train_step`` at the ``cpu`` preset on a synthetic batch of 8. "pair" rows start two such
 processes at once with ``CONCEPTACT_PROCESSES=2`` (what ``conceptact.workers`` gives its workers) and
-report both medians; their throughput is two steps per (slower) median. The settings alternate, round
-after round, so a slow spell of the machine does not land on one of them only.
+report both medians; their throughput is two steps per (slower) median. The "load-aware" row leaves the
+choice to ``conceptact.threads`` (which samples how busy the cores are) and prints what it chose. The
+settings alternate, round after round, so a slow spell of the machine does not land on one of them only.
+
+Beside another job (a sweep), ``--lone`` measures one process at a time and ``--nice N`` runs it at that
+niceness (a sweep started with ``nice`` runs at 10).
 """
 
 import argparse
@@ -16,7 +20,7 @@ import sys
 
 CHILD = r"""
 import conceptact  # first, as the CLI does: it sets the thread policy before torch starts OpenMP
-import sys, time, torch
+import os, sys, time, torch
 from conceptact.policies import make_config, make_policy
 from conceptact.policies.factory import PAPER_SCHEMAS
 from conceptact.testing import synthetic_batch
@@ -37,19 +41,21 @@ for i in range(steps + 1):
     train_step(policy, policy, optimizer, scheduler, batch, cfg, device)
     if i:
         times.append(time.perf_counter() - start)
-print(sorted(times)[len(times) // 2], torch.get_num_threads())
+print(sorted(times)[len(times) // 2], torch.get_num_threads(), os.environ.get("OMP_WAIT_POLICY", "spinning").lower())
 """
 
+ALONE = {"CONCEPTACT_PROCESSES": "1"}  # tells conceptact.threads the process is alone: no load sample
 SETTINGS = {
-    "2 threads, spinning (one process: the default)": [{}],
-    "2 threads, passive": [{"OMP_WAIT_POLICY": "PASSIVE"}],
-    "1 thread": [{"OMP_NUM_THREADS": "1"}],
+    "load-aware (what conceptact chooses)": [{}],
+    "2 threads, spinning (an idle machine's choice)": [ALONE],
+    "2 threads, passive": [{**ALONE, "OMP_WAIT_POLICY": "PASSIVE"}],
+    "1 thread": [{**ALONE, "OMP_NUM_THREADS": "1"}],
     "pair: 2 processes × 1 thread, passive": [{"CONCEPTACT_PROCESSES": "2"}] * 2,
-    "pair: 2 processes × 2 threads, spinning": [{"OMP_NUM_THREADS": "2"}] * 2,
+    "pair: 2 processes × 2 threads, spinning": [{**ALONE, "OMP_NUM_THREADS": "2"}] * 2,
 }
 
 
-def measure(envs: list[dict], method: str, steps: int) -> list[float]:
+def measure(envs: list[dict], method: str, steps: int, nice: int) -> list[tuple[float, str]]:
     procs = []
     for extra in envs:
         env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "OMP_WAIT_POLICY")}
@@ -57,7 +63,10 @@ def measure(envs: list[dict], method: str, steps: int) -> list[float]:
         env.update(extra)
         procs.append(
             subprocess.Popen(
-                [sys.executable, "-c", CHILD, method, str(steps)], env=env, stdout=subprocess.PIPE, text=True
+                ["nice", "-n", str(nice), sys.executable, "-c", CHILD, method, str(steps)],
+                env=env,
+                stdout=subprocess.PIPE,
+                text=True,
             )
         )
     out = []
@@ -65,7 +74,8 @@ def measure(envs: list[dict], method: str, steps: int) -> list[float]:
         stdout, _ = p.communicate()
         if p.returncode:
             raise SystemExit(f"benchmark child failed with exit code {p.returncode}")
-        out.append(float(stdout.split()[0]))
+        median, threads, wait = stdout.split()
+        out.append((float(median), f"{threads} {wait}"))
     return out
 
 
@@ -74,17 +84,25 @@ def main() -> None:
     parser.add_argument("--method", default="act")
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--lone", action="store_true", help="one process at a time (no pair rows)")
+    parser.add_argument("--nice", type=int, default=0, help="niceness of the measured processes")
     args = parser.parse_args()
-    results: dict[str, list[list[float]]] = {name: [] for name in SETTINGS}
+    settings = {k: v for k, v in SETTINGS.items() if not (args.lone and len(v) > 1)}
+    results: dict[str, list[list[tuple[float, str]]]] = {name: [] for name in settings}
     for _ in range(args.rounds):
-        for name, envs in SETTINGS.items():
-            results[name].append(measure(envs, args.method, args.steps))
-    print(f"{args.method}, cpu preset, batch 8, median of {args.steps} steps per process, {args.rounds} rounds")
-    print(f"{'setting':<48}{'step ms (each process)':>26}{'steps/s (all)':>15}")
+        for name, envs in settings.items():
+            results[name].append(measure(envs, args.method, args.steps, args.nice))
+    load = " ".join(open("/proc/loadavg").read().split()[:3]) if os.path.exists("/proc/loadavg") else "?"
+    print(
+        f"{args.method}, cpu preset, batch 8, median of {args.steps} steps per process, {args.rounds} rounds,"
+        f" nice {args.nice}, load average at the end {load}"
+    )
+    print(f"{'setting':<48}{'step ms (each process)':>26}{'steps/s (all)':>15}  threads, wait")
     for name, rounds in results.items():
-        per_round = [", ".join(f"{1e3 * t:.0f}" for t in r) for r in rounds]
-        throughput = sum(len(r) / max(r) for r in rounds) / len(rounds)
-        print(f"{name:<48}{' | '.join(per_round):>26}{throughput:>15.2f}")
+        per_round = [", ".join(f"{1e3 * t:.0f}" for t, _ in r) for r in rounds]
+        throughput = sum(len(r) / max(t for t, _ in r) for r in rounds) / len(rounds)
+        chosen = sorted({c for r in rounds for _, c in r})
+        print(f"{name:<48}{' | '.join(per_round):>26}{throughput:>15.2f}  {', '.join(chosen)}")
 
 
 if __name__ == "__main__":

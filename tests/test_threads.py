@@ -6,7 +6,9 @@ import sys
 
 import pytest
 
-from conceptact.threads import PROCESSES_VAR, configure, processes_sharing, thread_settings
+from conceptact.threads import PROCESSES_VAR, busy_cores, busy_ratio, configure, processes_sharing, thread_settings
+
+SPIN = "import time\nend = time.monotonic() + 60\nwhile time.monotonic() < end:\n    pass"
 
 
 def test_one_process_keeps_the_spinning_default_and_several_wait_passively():
@@ -16,6 +18,43 @@ def test_one_process_keeps_the_spinning_default_and_several_wait_passively():
     assert one != two
     assert thread_settings(cores=16, processes=4)["OMP_NUM_THREADS"] == "4"
     assert thread_settings(cores=2, processes=8)["OMP_NUM_THREADS"] == "1"  # never zero threads
+
+
+def test_a_lone_process_beside_a_busy_job_waits_passively_on_the_cores_left():
+    assert thread_settings(cores=2, processes=1, busy=0.3) == {}  # a daemon's blip is not a job
+    assert thread_settings(cores=2, processes=1, busy=2.0) == {"OMP_WAIT_POLICY": "PASSIVE", "OMP_NUM_THREADS": "1"}
+    assert thread_settings(cores=2, processes=1, busy=1.0)["OMP_NUM_THREADS"] == "1"
+    assert thread_settings(cores=16, processes=1, busy=3.8)["OMP_NUM_THREADS"] == "12"
+    # a job of several processes already takes its share: the other job's load does not shrink it
+    assert thread_settings(cores=16, processes=4, busy=8.0)["OMP_NUM_THREADS"] == "4"
+
+
+def _stat(*cpus: tuple[int, int, int, int]) -> str:
+    """A /proc/stat text: an aggregate line (which must be ignored), then (user, nice, system, idle) per cpu."""
+    lines = ["cpu  999 999 999 999 0 0 0 0 0 0"]
+    lines += [f"cpu{i} {u} {n} {s} {idle} 0 0 0 0 0 0" for i, (u, n, s, idle) in enumerate(cpus)]
+    return "\n".join(lines + ["intr 12345 0 0", "procs_running 3"]) + "\n"
+
+
+def test_busy_cores_come_from_the_ticks_of_this_process_cpus():
+    before = _stat((100, 100, 10, 100), (100, 0, 10, 100), (0, 0, 0, 0))
+    # over 10 ticks per cpu: cpu0 5 user + 5 nice, cpu1 8 user + 2 idle; cpu2 (not ours) fully busy
+    after = _stat((105, 105, 10, 100), (108, 0, 10, 102), (10, 0, 0, 0))
+    assert busy_ratio(before, after, {0, 1}, count_nice=True) == pytest.approx(1.8)
+    assert busy_ratio(before, after, {0, 1}, count_nice=False) == pytest.approx(1.3)  # nice'd work yields
+    assert busy_ratio(before, after, {0, 1}, count_nice=True, own_ticks=8) == pytest.approx(1.0)
+    assert busy_ratio(before, after, {1}, count_nice=True) == pytest.approx(0.8)
+    assert busy_ratio(before, after, {1, 7}, count_nice=True) == pytest.approx(0.8)  # cpu7 is offline: no line
+    assert busy_ratio(after, after, {0, 1}, count_nice=True) == 0.0  # no tick passed: nothing known
+
+
+def test_a_spinning_process_at_this_priority_is_seen_as_a_busy_core():
+    spinner = subprocess.Popen([sys.executable, "-c", SPIN])
+    try:
+        assert busy_cores(0.3) >= 0.5
+    finally:
+        spinner.kill()
+        spinner.wait()
 
 
 def test_processes_come_from_torchrun_or_the_sweep_variable():
@@ -31,10 +70,15 @@ def test_configure_never_overrides_what_the_user_set():
     applied = configure(env, cores=2)
     assert applied == {"OMP_WAIT_POLICY": "PASSIVE"}
     assert env["OMP_NUM_THREADS"] == "2"
-    assert configure({}, cores=2) == {}
+    assert configure({}, cores=2, busy=0.0) == {}
+    env = {"OMP_NUM_THREADS": "2"}
+    assert configure(env, cores=2, busy=2.0) == {"OMP_WAIT_POLICY": "PASSIVE"}
+    assert configure({}, cores=2, busy=2.0) == {"OMP_WAIT_POLICY": "PASSIVE", "OMP_NUM_THREADS": "1"}
 
 
-@pytest.mark.parametrize("extra, expected", [({}, "None None"), ({"LOCAL_WORLD_SIZE": "2"}, "PASSIVE 1")])
+@pytest.mark.parametrize(
+    "extra, expected", [({PROCESSES_VAR: "1"}, "None None"), ({"LOCAL_WORLD_SIZE": "2"}, "PASSIVE 1")]
+)
 def test_importing_the_package_applies_the_policy(extra, expected):
     env = {
         k: v
@@ -61,3 +105,17 @@ def test_the_thread_count_applies_when_torch_was_imported_first():
         [sys.executable, "-c", code], env={**env, PROCESSES_VAR: "2"}, capture_output=True, text=True, check=True
     )
     assert int(out.stdout) == max(1, len(os.sched_getaffinity(0)) // 2)
+
+
+def test_importing_the_package_beside_a_busy_process_leaves_it_a_core():
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "OMP_NUM_THREADS", PROCESSES_VAR)}
+    code = "import os, conceptact; print(os.environ.get('OMP_WAIT_POLICY'), os.environ.get('OMP_NUM_THREADS'))"
+    spinner = subprocess.Popen([sys.executable, "-c", SPIN])
+    try:
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    finally:
+        spinner.kill()
+        spinner.wait()
+    policy, threads = out.stdout.split()
+    assert policy == "PASSIVE"
+    assert int(threads) <= max(1, len(os.sched_getaffinity(0)) - 1)

@@ -9,15 +9,27 @@ The number of processes comes from torchrun (``LOCAL_WORLD_SIZE``) or from ``CON
 the sweep executor and tests that start several workers set for their children. A value the user put in
 the environment always wins. This runs from ``conceptact/__init__.py``, before torch is imported: OpenMP
 reads its variables once, when the runtime starts (if torch came first, the thread count is still set).
+
+A process that is alone in its job may still share the cores with another job (a sweep running beside a
+``conceptact eval``): spinning threads then fight that job's threads for the same cores (a ``nice``d eval
+beside the ``nice``d ``cpu-paper`` sweep: 40–58 s spinning, 20–25 s on one passive thread; training steps
+1000 vs 495 ms, docs/performance.md). So a lone process first looks at how busy its cores are
+(:func:`busy_cores`, a 50 ms sample of ``/proc/stat``) and, where others keep them busy, waits passively on
+the cores left free. Work at a lower priority than this process's (a ``nice``d job beside an
+un-``nice``d command) does not count: the kernel gives this process the cores anyway.
+``CONCEPTACT_PROCESSES=1`` says the process is alone and skips the sample.
 """
 
 from __future__ import annotations
 
 import os
 import sys
+import time
 from collections.abc import Mapping, MutableMapping
 
 PROCESSES_VAR = "CONCEPTACT_PROCESSES"
+SAMPLE_S = 0.05  # long enough for 5 clock ticks (USER_HZ = 100) per core, short beside torch's import
+BUSY_FROM = 0.5  # cores kept busy by others before a lone process stops spinning
 
 
 def processes_sharing(env: Mapping[str, str]) -> int:
@@ -32,11 +44,60 @@ def processes_sharing(env: Mapping[str, str]) -> int:
     return 1
 
 
-def thread_settings(cores: int, processes: int) -> dict[str, str]:
-    """OpenMP variables for ``processes`` torch processes on ``cores`` cores; empty means libgomp's defaults."""
+def thread_settings(cores: int, processes: int, busy: float = 0.0) -> dict[str, str]:
+    """OpenMP variables for ``processes`` torch processes of one job on ``cores`` cores, ``busy`` of which
+    another job keeps busy; empty means libgomp's defaults.
+    """
     if processes <= 1:
-        return {}
+        if busy < BUSY_FROM:
+            return {}
+        return {"OMP_WAIT_POLICY": "PASSIVE", "OMP_NUM_THREADS": str(max(1, round(cores - busy)))}
     return {"OMP_WAIT_POLICY": "PASSIVE", "OMP_NUM_THREADS": str(max(1, cores // processes))}
+
+
+def _cpu_ticks(stat: str, cpus: set[int], count_nice: bool) -> tuple[int, int, int]:
+    """(busy, total) clock ticks of ``cpus`` in a ``/proc/stat`` text, and how many of them it lists (an
+    offline cpu has no line); ``nice`` time is busy only if asked.
+    """
+    busy = total = listed = 0
+    for line in stat.splitlines():
+        name, _, rest = line.partition(" ")
+        if not (name.startswith("cpu") and name[3:].isdigit() and int(name[3:]) in cpus):
+            continue
+        # user nice system idle iowait irq softirq steal (guest time is already inside user and nice)
+        user, nice, system, idle, iowait, irq, softirq, steal = (int(v) for v in rest.split()[:8])
+        busy += user + system + irq + softirq + steal + (nice if count_nice else 0)
+        total += user + nice + system + idle + iowait + irq + softirq + steal
+        listed += 1
+    return busy, total, listed
+
+
+def busy_ratio(before: str, after: str, cpus: set[int], count_nice: bool, own_ticks: float = 0.0) -> float:
+    """Cores of ``cpus`` that others kept busy between two ``/proc/stat`` readings, less ``own_ticks``."""
+    busy0, total0, _ = _cpu_ticks(before, cpus, count_nice)
+    busy1, total1, listed = _cpu_ticks(after, cpus, count_nice)
+    if total1 <= total0:
+        return 0.0
+    return max(0.0, (busy1 - busy0 - own_ticks) / (total1 - total0)) * listed
+
+
+def busy_cores(sample_s: float = SAMPLE_S) -> float:
+    """Cores this process may run on that other work at its priority or higher keeps busy (0.0 where
+    ``/proc/stat`` cannot be read: then nothing is known to share them).
+    """
+    try:
+        cpus = os.sched_getaffinity(0)
+        with open("/proc/stat") as f:
+            before = f.read()
+        own = time.process_time()
+        time.sleep(sample_s)
+        own = time.process_time() - own
+        with open("/proc/stat") as f:
+            after = f.read()
+    except (AttributeError, OSError):
+        return 0.0
+    count_nice = os.getpriority(os.PRIO_PROCESS, 0) > 0  # beside a nice'd job, an un-nice'd process wins
+    return busy_ratio(before, after, cpus, count_nice, own * os.sysconf("SC_CLK_TCK"))
 
 
 def available_cores() -> int:
@@ -44,12 +105,23 @@ def available_cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
-def configure(env: MutableMapping[str, str] = os.environ, cores: int | None = None) -> dict[str, str]:
-    """Apply :func:`thread_settings` to ``env`` without overriding what is already set; returns what it set."""
+def configure(
+    env: MutableMapping[str, str] = os.environ, cores: int | None = None, busy: float | None = None
+) -> dict[str, str]:
+    """Apply :func:`thread_settings` to ``env`` without overriding what is already set; returns what it set.
+
+    ``busy`` (cores another job keeps busy) is sampled with :func:`busy_cores` when not given, and only
+    where it can matter: a lone process whose environment has not settled both variables already.
+    """
     if cores is None:
         cores = available_cores()
+    processes = processes_sharing(env)
+    if busy is None:
+        settled = all(env.get(key, "").strip() for key in ("OMP_WAIT_POLICY", "OMP_NUM_THREADS"))
+        told = env.get(PROCESSES_VAR, "").strip() != ""  # CONCEPTACT_PROCESSES=1: alone on the machine
+        busy = busy_cores() if processes <= 1 and not (settled or told) else 0.0
     applied = {}
-    for key, value in thread_settings(cores, processes_sharing(env)).items():
+    for key, value in thread_settings(cores, processes, busy).items():
         if not env.get(key, "").strip():  # an empty value is unset to libgomp too (it warns and ignores it)
             env[key] = value
             applied[key] = value
