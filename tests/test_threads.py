@@ -1,5 +1,6 @@
 """The OpenMP thread policy: one process keeps libgomp's defaults, several sharing the cores don't."""
 
+import io
 import os
 import subprocess
 import sys
@@ -46,6 +47,18 @@ def test_busy_cores_come_from_the_ticks_of_this_process_cpus():
     assert busy_ratio(before, after, {1}, count_nice=True) == pytest.approx(0.8)
     assert busy_ratio(before, after, {1, 7}, count_nice=True) == pytest.approx(0.8)  # cpu7 is offline: no line
     assert busy_ratio(after, after, {0, 1}, count_nice=True) == 0.0  # no tick passed: nothing known
+
+
+def test_an_unreadable_proc_stat_means_nothing_is_known_to_be_busy(monkeypatch):
+    real_open = open
+
+    def garbled(path, *args, **kwargs):
+        if path == "/proc/stat":
+            return io.StringIO("cpu0 12 x 3\n")
+        return real_open(path, *args, **kwargs)
+
+    monkeypatch.setattr("builtins.open", garbled)
+    assert busy_cores(0.01) == 0.0
 
 
 def test_a_spinning_process_at_this_priority_is_seen_as_a_busy_core():

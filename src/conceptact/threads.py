@@ -94,10 +94,10 @@ def busy_cores(sample_s: float = SAMPLE_S) -> float:
         own = time.process_time() - own
         with open("/proc/stat") as f:
             after = f.read()
-    except (AttributeError, OSError):
+        count_nice = os.getpriority(os.PRIO_PROCESS, 0) > 0  # beside a nice'd job, an un-nice'd process wins
+        return busy_ratio(before, after, cpus, count_nice, own * os.sysconf("SC_CLK_TCK"))
+    except (AttributeError, OSError, ValueError):  # this runs at import: a strange /proc must not stop it
         return 0.0
-    count_nice = os.getpriority(os.PRIO_PROCESS, 0) > 0  # beside a nice'd job, an un-nice'd process wins
-    return busy_ratio(before, after, cpus, count_nice, own * os.sysconf("SC_CLK_TCK"))
 
 
 def available_cores() -> int:
