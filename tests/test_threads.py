@@ -9,7 +9,14 @@ import pytest
 
 from conceptact.threads import PROCESSES_VAR, busy_cores, busy_ratio, configure, processes_sharing, thread_settings
 
+PRINT_POLICY = "import os, conceptact; print(os.environ.get('OMP_WAIT_POLICY'), os.environ.get('OMP_NUM_THREADS'))"
 SPIN = "import time\nend = time.monotonic() + 60\nwhile time.monotonic() < end:\n    pass"
+
+
+def _bare_env() -> dict[str, str]:
+    """This environment without anything that decides the thread policy, for a child that imports the package."""
+    decides = ("OMP_WAIT_POLICY", "OMP_NUM_THREADS", "LOCAL_WORLD_SIZE", PROCESSES_VAR)
+    return {k: v for k, v in os.environ.items() if k not in decides}
 
 
 def test_one_process_keeps_the_spinning_default_and_several_wait_passively():
@@ -93,13 +100,9 @@ def test_configure_never_overrides_what_the_user_set():
     "extra, expected", [({PROCESSES_VAR: "1"}, "None None"), ({"LOCAL_WORLD_SIZE": "2"}, "PASSIVE 1")]
 )
 def test_importing_the_package_applies_the_policy(extra, expected):
-    env = {
-        k: v
-        for k, v in os.environ.items()
-        if k not in ("OMP_WAIT_POLICY", "OMP_NUM_THREADS", "LOCAL_WORLD_SIZE", PROCESSES_VAR)
-    }
-    code = "import os, conceptact; print(os.environ.get('OMP_WAIT_POLICY'), os.environ.get('OMP_NUM_THREADS'))"
-    out = subprocess.run([sys.executable, "-c", code], env={**env, **extra}, capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", PRINT_POLICY], env={**_bare_env(), **extra}, capture_output=True, text=True, check=True
+    )
     if expected == "PASSIVE 1" and (os.cpu_count() or 1) > 2:
         expected = f"PASSIVE {len(os.sched_getaffinity(0)) // 2}"
     assert out.stdout.strip() == expected
@@ -112,20 +115,23 @@ def test_an_empty_setting_counts_as_unset():
 
 
 def test_the_thread_count_applies_when_torch_was_imported_first():
-    env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "OMP_NUM_THREADS", "LOCAL_WORLD_SIZE")}
     code = "import torch, conceptact; print(torch.get_num_threads())"
     out = subprocess.run(
-        [sys.executable, "-c", code], env={**env, PROCESSES_VAR: "2"}, capture_output=True, text=True, check=True
+        [sys.executable, "-c", code],
+        env={**_bare_env(), PROCESSES_VAR: "2"},
+        capture_output=True,
+        text=True,
+        check=True,
     )
     assert int(out.stdout) == max(1, len(os.sched_getaffinity(0)) // 2)
 
 
 def test_importing_the_package_beside_a_busy_process_leaves_it_a_core():
-    env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "OMP_NUM_THREADS", PROCESSES_VAR)}
-    code = "import os, conceptact; print(os.environ.get('OMP_WAIT_POLICY'), os.environ.get('OMP_NUM_THREADS'))"
     spinner = subprocess.Popen([sys.executable, "-c", SPIN])
     try:
-        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        out = subprocess.run(
+            [sys.executable, "-c", PRINT_POLICY], env=_bare_env(), capture_output=True, text=True, check=True
+        )
     finally:
         spinner.kill()
         spinner.wait()
