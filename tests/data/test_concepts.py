@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import errno
 import io
 import json
 
 import pytest
 
+from conceptact import dirlock
 from conceptact.cli.main import main
 from conceptact.concepts import ConceptSchema
 from conceptact.data import ConceptAnnotations, LeRobotDataset
@@ -174,6 +176,29 @@ def test_writers_of_different_episodes_both_land_and_keep_each_others_values(fre
     a.set(2, {"shape": "rectangle"})  # a's next save, again over b's write
     a.save(fresh_root)
     assert ConceptAnnotations.load(fresh_root, num_episodes=3).get(1) == on_disk.get(1)
+
+
+def test_a_save_where_directories_cannot_be_locked_warns_and_still_refuses_conflicts(fresh_root, monkeypatch):
+    def no_lock(fd, operation):  # NFS: flock is a write lock there, which a directory opened to read cannot take
+        raise OSError(errno.EBADF, "Bad file descriptor")
+
+    monkeypatch.setattr(dirlock.fcntl, "flock", no_lock)
+    mine = ConceptAnnotations.load(fresh_root, num_episodes=3)
+    theirs = ConceptAnnotations.load(fresh_root, num_episodes=3)
+    theirs.set(2, {"color": "blue"})
+    with pytest.warns(UserWarning, match="does not lock directories"):
+        theirs.save(fresh_root)
+    assert ConceptAnnotations.load(fresh_root, num_episodes=3).get(2)["color"] == "blue"
+    mine.set(2, {"color": "red"})
+    with pytest.warns(UserWarning), pytest.raises(ConcurrentEditError, match="episode 2"):
+        mine.save(fresh_root)
+
+    def broken(fd, operation):
+        raise OSError(errno.EIO, "Input/output error")
+
+    monkeypatch.setattr(dirlock.fcntl, "flock", broken)
+    with pytest.raises(OSError, match="Input/output error"):
+        theirs.save(fresh_root)
 
 
 def test_a_schema_changed_meanwhile_refuses_saves_made_against_the_old_one(fresh_root):

@@ -10,6 +10,7 @@ import textwrap
 
 import pytest
 
+from conceptact import dirlock
 from conceptact.cli.main import main
 from conceptact.experiments import sweep_lock
 from conceptact.experiments.results_table import ResultsTable
@@ -120,7 +121,7 @@ def test_a_filesystem_without_directory_locks_is_said_and_not_fatal(tmp_path, mo
     def no_lock(fd, operation):  # NFS: flock is a write lock there, which a directory opened to read cannot take
         raise OSError(errno.EBADF, "Bad file descriptor")
 
-    monkeypatch.setattr(sweep_lock.fcntl, "flock", no_lock)
+    monkeypatch.setattr(dirlock.fcntl, "flock", no_lock)
     out = tmp_path / "study"
     with holding(out, "sweep 'held'"):
         assert json.loads((out / DRIVER_FILE).read_text())["doing"] == "sweep 'held'"
@@ -130,7 +131,7 @@ def test_a_filesystem_without_directory_locks_is_said_and_not_fatal(tmp_path, mo
     def broken(fd, operation):
         raise OSError(errno.EIO, "Input/output error")
 
-    monkeypatch.setattr(sweep_lock.fcntl, "flock", broken)
+    monkeypatch.setattr(dirlock.fcntl, "flock", broken)
     with pytest.raises(OSError, match="Input/output error"):
         with holding(out, "sweep 'held'"):
             pass

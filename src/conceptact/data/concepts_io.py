@@ -23,16 +23,13 @@ import contextlib
 import hashlib
 import json
 import os
+import warnings
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 
+from conceptact import dirlock
 from conceptact.concepts import ConceptSchema
 from conceptact.data.format import CONCEPTS_PATH, atomic_write_bytes, json_bytes
-
-try:
-    import fcntl
-except ImportError:  # not POSIX: the digest check still runs, without the lock around it
-    fcntl = None
 
 CONCEPTS_VERSION = 1
 BACKUP_SUFFIX = ".bak"
@@ -64,13 +61,22 @@ def _read_bytes(path: Path) -> bytes | None:
 
 @contextlib.contextmanager
 def _locked(directory: Path) -> Iterator[None]:
-    """An exclusive ``flock`` on the directory itself (no lock file left in the dataset)."""
-    if fcntl is None:
+    """An exclusive ``flock`` on the directory itself (no lock file left in the dataset).
+
+    Where there is none (not POSIX; NFS), the digest check still runs, without the lock around it: two
+    saves at the same moment could then both pass it, and the later one's episodes win.
+    """
+    if not dirlock.AVAILABLE:
         yield
         return
     fd = os.open(directory, os.O_RDONLY)
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
+        if dirlock.lock(fd) is None:
+            warnings.warn(
+                f"{directory}: its filesystem does not lock directories, so two annotators saving at the same "
+                "moment are not kept apart (a save still refuses an episode changed since it was read)",
+                stacklevel=3,
+            )
         yield
     finally:
         os.close(fd)  # releases the lock

@@ -14,7 +14,6 @@ says so on stderr and goes on unguarded.
 from __future__ import annotations
 
 import contextlib
-import errno
 import json
 import os
 import socket
@@ -23,15 +22,10 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from conceptact import dirlock
 from conceptact.atomic import atomic_write_bytes
 
-try:
-    import fcntl
-except ImportError:  # not POSIX: nothing to hold, as for the concepts file's lock
-    fcntl = None
-
 DRIVER_FILE = ".sweep.driver.json"
-_UNSUPPORTED = {errno.EBADF, errno.ENOLCK, errno.EOPNOTSUPP, errno.EINVAL}  # no flock on this filesystem
 PATIENCE_S = 2.0  # how long a writer waits out a --status probe's moment of shared lock
 
 
@@ -44,7 +38,7 @@ def holding(out: str | Path, doing: str) -> Iterator[None]:
     """Hold ``out`` (created if missing) for ``doing`` (what the holder does, for the one refused)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    if fcntl is None:
+    if not dirlock.AVAILABLE:  # not POSIX: nothing to hold, as for the concepts file's lock
         yield
         return
     fd = os.open(out, os.O_RDONLY)
@@ -85,35 +79,21 @@ def _take(fd: int) -> bool | None:
     which a directory opened to read cannot take).
     """
     deadline = time.monotonic() + PATIENCE_S
-    while True:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            return True
-        except BlockingIOError:
-            if time.monotonic() >= deadline:
-                return False
-            time.sleep(0.05)
-        except OSError as err:
-            if err.errno in _UNSUPPORTED:
-                return None
-            raise
+    while (taken := dirlock.lock(fd, wait=False)) is False and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return taken
 
 
 def holder(out: str | Path) -> dict | None:
     """Who holds ``out`` now (its ``.sweep.driver.json``), or None when nobody does."""
     out = Path(out)
-    if fcntl is None or not out.is_dir():
+    if not dirlock.AVAILABLE or not out.is_dir():
         return None
     fd = os.open(out, os.O_RDONLY)
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)  # granted only while nobody holds it exclusively
-        except BlockingIOError:
+        # granted only while nobody holds it exclusively; None: no lock to probe, nobody known to hold it
+        if dirlock.lock(fd, shared=True, wait=False) is False:
             return _note(out) or {}
-        except OSError as err:
-            if err.errno in _UNSUPPORTED:
-                return None  # no lock to probe: nobody can be known to hold it
-            raise
         return None
     finally:
         os.close(fd)
