@@ -147,6 +147,35 @@ def test_a_seed_missing_a_stratum_or_with_a_failed_cell_is_dropped_and_listed(sw
     assert report["cells"] == {"finished": 23, "failed": 1, "seeds": [0, 1, 2]}
 
 
+def test_a_seed_lacking_only_a_stratum_no_other_method_has_is_kept(tmp_path):
+    """A grid under way: ConceptACT's 50 % cells have begun (seed 0 finished), ACT's have not. The 50 % strata
+    are not shared, so they are left out, and ConceptACT keeps its three 100 % seeds (it kept seed 0 alone).
+    """
+    make_sweep(
+        tmp_path,
+        lambda task, method, fraction, seed, step: 0.1 * seed if method == "conceptact" else 0.15,
+        tasks=("ordering",),
+        fractions=(1.0,),
+    )
+    table = ResultsTable(tmp_path)
+    base = {"task": "ordering", "method": "conceptact", "policy": "conceptact", "fraction": 0.5, "seed": 0}
+    rows = [{**base, "status": "ok", "step": step, "max_score": 6, "normalized_score": 0.0} for step in (100, 200)]
+    table.replace_cell(cell_id("ordering", "conceptact", 0.5, 0), rows)
+    report = write_report(tmp_path, reps=50)
+    sample = report["strata"]["sample_efficiency"]["ordering"]
+    assert sample["seeds"] == {"conceptact": [0, 1, 2], "act": [0, 1, 2]}
+    assert {(s["fraction"], s["step"]) for s in sample["strata"]} == {(1.0, 100), (1.0, 200)}
+    assert report["probability_of_improvement"]["ordering"]["conceptact > act"]["point"] == pytest.approx(
+        1 / 3
+    )  # seed 2 wins
+    unshared = [e for e in report["excluded"] if e.get("reason") == "not shared by every method"]
+    assert {(e["method"], tuple(e["stratum"])) for e in unshared} == {
+        ("conceptact", (0.5, 100)),
+        ("conceptact", (0.5, 200)),
+    }
+    assert not any(e.get("seed") is not None for e in report["excluded"] if e["view"] == "sample_efficiency")
+
+
 def test_concept_accuracy_averages_cells_and_names_missing_eval_files(sweep):
     _, report = sweep
     by_class = report["concept_accuracy"]["sorting"]["conceptact"]

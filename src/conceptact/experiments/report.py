@@ -181,22 +181,31 @@ def score_arrays(
     for task in tasks:
         all_seeds = sorted({r["seed"] for r in rows if r["task"] == task})
         ok = [r for r in _ok(rows) if r["task"] == task and (fractions is None or r["fraction"] == fractions[task])]
-        kept = {}  # method -> (seeds, {(seed, fraction, step): score})
+        results = {}  # method -> {(seed, fraction, step): score}
         for method in methods:
             got = {(r["seed"], r["fraction"], r["step"]): r["normalized_score"] for r in ok if r["method"] == method}
             if not got:
                 view.excluded.append({"task": task, "method": method, "reason": "no ok evaluation"})
                 continue
-            strata = {k[1:] for k in got}
-            seeds = [s for s in all_seeds if all((s, *st) in got for st in strata)]
-            for s in sorted(set(all_seeds) - set(seeds)):
-                missing = sorted(st for st in strata if (s, *st) not in got)
-                view.excluded.append(_dropped_seed(status, task, method, s, missing))
-            if not seeds:
+            results[method] = got
+        # The strata every method has results in; then each method's seeds complete over those strata (a seed
+        # lacking only a stratum another method lacks too is kept). A method left with no seed drops out, and
+        # the strata are taken again over the others.
+        while True:
+            shared = sorted(set.intersection(*({k[1:] for k in got} for got in results.values()))) if results else []
+            kept = {}  # method -> (seeds, {(seed, fraction, step): score})
+            for method, got in results.items():
+                kept[method] = ([s for s in all_seeds if all((s, *st) in got for st in shared)], got)
+            empty = [m for m, (seeds, _) in kept.items() if not seeds]
+            if not empty:
+                break
+            for method in empty:
                 view.excluded.append({"task": task, "method": method, "reason": "no seed has every evaluation"})
-                continue
-            kept[method] = (seeds, got)
-        shared = sorted(set.intersection(*({k[1:] for k in got} for _, got in kept.values()))) if kept else []
+                del results[method]
+        for method, (seeds, got) in kept.items():
+            for s in sorted(set(all_seeds) - set(seeds)):
+                missing = sorted(st for st in shared if (s, *st) not in got)
+                view.excluded.append(_dropped_seed(status, task, method, s, missing))
         for method, (_, got) in kept.items():
             for fraction, step in sorted({k[1:] for k in got} - set(shared)):
                 view.excluded.append(
