@@ -1,4 +1,4 @@
-"""An exclusive ``flock`` on a directory itself, so that no lock file is left in what a user made.
+"""A ``flock`` on a directory itself, so that no lock file is left in what a user made.
 
 Local filesystems lock a directory opened to read. NFS emulates ``flock`` with POSIX write locks, which
 such a descriptor cannot take (``EBADF``), and some filesystems have no locks at all: there the answer is

@@ -188,9 +188,9 @@ def score_arrays(
                 view.excluded.append({"task": task, "method": method, "reason": "no ok evaluation"})
                 continue
             results[method] = got
-        # The strata every method has results in; then each method's seeds complete over those strata (a seed
-        # lacking only a stratum another method lacks too is kept). A method left with no seed drops out, and
-        # the strata are taken again over the others.
+        # The strata every method has results in, then each method's seeds complete over those: a seed is
+        # dropped only for a stratum that is compared. A method left with no seed drops out, and the strata
+        # are taken again over the others.
         while True:
             shared = sorted(set.intersection(*({k[1:] for k in got} for got in results.values()))) if results else []
             kept = {}  # method -> (seeds, {(seed, fraction, step): score})
