@@ -130,6 +130,45 @@ def test_the_last_evaluation_view_keeps_each_tasks_last_step_only(tmp_path):
     assert "final: Task 1 (sorting) 2, Task 2 (ordering) 2, Both 4" in text
 
 
+def test_the_per_step_view_says_where_a_pair_crosses_and_ends_as_the_final_view(tmp_path):
+    """ACT leads every pair of runs at step 100, ConceptACT at 200: one row per pair, a column per step."""
+
+    def score(task, method, fraction, seed, step):
+        return (0.7 if method == "conceptact" else 0.3) if step == 200 else (0.1 if method == "conceptact" else 0.4)
+
+    report = write_report(make_sweep(tmp_path, score, steps=(100, 200, 300)), reps=100)
+    per_step = report["probability_of_improvement_per_step"]
+    assert list(per_step) == ["sorting", "ordering"]
+    for task in per_step:
+        assert list(per_step[task]) == ["100", "200", "300"]
+        assert per_step[task]["100"] == {"conceptact > act": {"point": 0.0, "ci": [0.0, 0.0]}}
+        assert per_step[task]["200"] == {"conceptact > act": {"point": 1.0, "ci": [1.0, 1.0]}}
+        assert per_step[task]["300"] == report["probability_of_improvement_final"][task]
+    written = json.loads((tmp_path / "report" / "report.json").read_text())
+    assert written["probability_of_improvement_per_step"] == per_step
+    text = (tmp_path / "report" / "report.md").read_text()
+    section = text.split("## Probability of improvement at each evaluation")[1].split("\n## ")[0]
+    assert section.count("| Method |  | 100 | 200 | 300 |") == 2 and "Task 2 (ordering):" in section
+    assert "| conceptact | > act | **0.00 [0.00, 0.00]** | **1.00 [1.00, 1.00]** | **0.00 [0.00, 0.00]** |" in section
+
+
+def test_the_per_step_view_drops_a_seed_only_at_the_step_it_misses(tmp_path):
+    """ACT's seed 2, the one that beats ConceptACT, has no evaluation at step 200: the whole trajectory drops it
+    everywhere, the per-step view only at 200.
+    """
+
+    def score(task, method, fraction, seed, step):
+        return 0.5 if method == "conceptact" else (0.6 if seed == 2 else 0.4)
+
+    skip = {(cell_id(task, "act", f, 2), 200) for task in ("sorting", "ordering") for f in (0.5, 1.0)}
+    report = write_report(make_sweep(tmp_path, score, skip=skip), reps=100)
+    for task in ("sorting", "ordering"):
+        assert report["probability_of_improvement"][task]["conceptact > act"]["point"] == 1.0
+        by_step = report["probability_of_improvement_per_step"][task]
+        assert by_step["100"]["conceptact > act"]["point"] == pytest.approx(2 / 3)
+        assert by_step["200"]["conceptact > act"]["point"] == 1.0
+
+
 def test_a_seed_missing_a_stratum_or_with_a_failed_cell_is_dropped_and_listed(sweep):
     _, report = sweep
     sample = report["strata"]["sample_efficiency"]
@@ -338,6 +377,9 @@ def test_the_paper_layout_five_methods_two_tasks(tmp_path):
     assert "| conceptact | > conceptact-heads |" in poi and "|  | > lav-act-specific |" in poi
     assert "| conceptact-heads | > act |" in poi and "> conceptact-lam0.2" not in poi
     assert "OG Task 1 (sorting)" in md and "| lav-act-generic |" in md.split("## Optimality gap")[1]
+    assert list(report["probability_of_improvement_per_step"]["ordering"]["200"]) == expected
+    per_step = md.split("## Probability of improvement at each evaluation")[1].split("\n## ")[0]
+    assert "| conceptact-heads | > act |" in per_step and "|  | > lav-act-generic |" in per_step
 
 
 def test_beside_the_paper_matches_methods_by_kind_and_says_where_verdicts_agree(tmp_path):

@@ -10,7 +10,9 @@ evaluation step) combination, and a *run* is one seed. A run's score in a stratu
   the largest fraction when 1.0 was not swept;
 - *final*: each task's last evaluation step only, so the strata are the fractions: the probability of
   improvement where training ended, beside the paper's aggregate over the whole trajectory (in which early
-  evaluations, where every method is near zero, count as much as the last).
+  evaluations, where every method is near zero, count as much as the last);
+- *per step*: the same at each evaluation step of each task, so that where along training a pair separates
+  (or crosses) is read off one row instead of guessed from the two aggregates.
 
 "Both" concatenates the tasks' strata (columns) over the seeds a method keeps in every task. Per method and
 task, only seeds with an ok evaluation in every stratum of that method's cells are kept (a failed or
@@ -79,6 +81,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         "poi_pairs": [list(pair) for pair in pairs],
         "probability_of_improvement": poi_estimates(sample, pairs, **settings),
         "probability_of_improvement_final": poi_estimates(final, pairs, **settings),
+        "probability_of_improvement_per_step": poi_per_step(rows, tasks, methods, pairs, **settings),
         **metric_estimates(learning, **settings),
         "sample_efficiency": metric_estimates(sample, **settings),
         "concept_accuracy": accuracy,
@@ -170,6 +173,13 @@ def at_last_step(rows: list[dict]) -> list[dict]:
     for r in _ok(rows):
         last[r["task"]] = max(last.get(r["task"], r["step"]), r["step"])
     return [r for r in rows if r["status"] != OK or r["step"] == last.get(r["task"])]
+
+
+def at_step(rows: list[dict], task: str, step: int) -> list[dict]:
+    """``task``'s evaluations at ``step`` (and its rows that are not ok evaluations, for the reasons a seed is
+    dropped).
+    """
+    return [r for r in rows if r["task"] == task and (r["status"] != OK or r["step"] == step)]
 
 
 def score_arrays(
@@ -298,6 +308,28 @@ def poi_estimates(view: View, pairs: list[tuple[str, str]], reps: int, confidenc
     for key, scores in view.scores.items():
         arrays = {f"{x} > {y}": (scores[x], scores[y]) for x, y in pairs if x in scores and y in scores}
         out[key] = _dicts(stats.interval_estimates(arrays, stats.probability_of_improvement, reps, confidence, seed))
+    return out
+
+
+def poi_per_step(
+    rows: list[dict],
+    tasks: list[str],
+    methods: Mapping[str, object],
+    pairs: list[tuple[str, str]],
+    reps: int,
+    confidence: float,
+    seed: int,
+) -> dict:
+    """``{task: {step: {"X > Y": estimate dict}}}``, each step's strata the fractions evaluated there (steps
+    as strings, as report.json writes them). Each task's last step is the *final* view's estimate.
+    """
+    out = {}
+    for task in tasks:
+        out[task] = {}
+        for step in sorted({r["step"] for r in _ok(rows) if r["task"] == task}):
+            view = score_arrays(at_step(rows, task, step), [task], methods)
+            if task in view.scores:
+                out[task][str(step)] = poi_estimates(view, pairs, reps, confidence, seed)[task]
     return out
 
 
@@ -444,6 +476,10 @@ def render_markdown(report: dict, sweep_dir: Path) -> str:
         "",
         poi_markdown(report, "probability_of_improvement_final"),
         "",
+        "## Probability of improvement at each evaluation (strata: the fractions at that step)",
+        "",
+        _per_step_markdown(report),
+        "",
         "## Optimality gap (learning efficiency; lower is better)",
         "",
         _learning_table(report),
@@ -489,6 +525,25 @@ def poi_markdown(report: dict, key: str = "probability_of_improvement") -> str:
         lines.append(_row([x if x != previous else "", f"> {y}", *cells]))
         previous = x
     return "\n".join(lines + ["", "Bold: the interval excludes 0.5."])
+
+
+def _per_step_markdown(report: dict) -> str:
+    """Per task, a row per pair and a column per evaluation step."""
+    pairs = report.get("poi_pairs") or []
+    if not pairs:
+        return "Only one method: no probability of improvement to report."
+    parts = []
+    for task, by_step in report["probability_of_improvement_per_step"].items():
+        lines = [f"{_label(task)}:", "", *_header(["Method", "", *by_step])]
+        previous = None
+        for x, y in pairs:
+            cells = [_estimate(by_step[step].get(f"{x} > {y}"), poi=True) for step in by_step]
+            if all(c == "—" for c in cells):
+                continue
+            lines.append(_row([x if x != previous else "", f"> {y}", *cells]))
+            previous = x
+        parts.append("\n".join(lines))
+    return "\n\n".join(parts + ["Bold: the interval excludes 0.5."])
 
 
 def _learning_table(report: dict) -> str:
