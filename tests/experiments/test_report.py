@@ -169,6 +169,18 @@ def test_the_per_step_view_drops_a_seed_only_at_the_step_it_misses(tmp_path):
         assert by_step["200"]["conceptact > act"]["point"] == 1.0
 
 
+def test_the_per_step_table_leaves_out_a_task_where_no_pair_was_compared(tmp_path):
+    score = lambda task, method, fraction, seed, step: 0.5 + 0.1 * seed  # noqa: E731
+    make_sweep(tmp_path, score, tasks=("ordering",), methods=(("conceptact", "conceptact"),))
+    make_sweep(tmp_path, score, tasks=("sorting",), config=False)
+    report = write_report(tmp_path, reps=50)
+    assert report["probability_of_improvement_per_step"]["ordering"] == {"100": {}, "200": {}}
+    assert report["probability_of_improvement_per_step"]["sorting"]["100"]["conceptact > act"]["point"] == 0.5
+    text = (tmp_path / "report" / "report.md").read_text()
+    section = text.split("## Probability of improvement at each evaluation")[1].split("\n## ")[0]
+    assert "Task 1 (sorting):" in section and "Task 2 (ordering)" not in section
+
+
 def test_a_seed_missing_a_stratum_or_with_a_failed_cell_is_dropped_and_listed(sweep):
     _, report = sweep
     sample = report["strata"]["sample_efficiency"]

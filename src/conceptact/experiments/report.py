@@ -534,15 +534,17 @@ def _per_step_markdown(report: dict) -> str:
         return "Only one method: no probability of improvement to report."
     parts = []
     for task, by_step in report["probability_of_improvement_per_step"].items():
-        lines = [f"{_label(task)}:", "", *_header(["Method", "", *by_step])]
-        previous = None
+        rows, previous = [], None
         for x, y in pairs:
             cells = [_estimate(by_step[step].get(f"{x} > {y}"), poi=True) for step in by_step]
-            if all(c == "—" for c in cells):
+            if all(c == "—" for c in cells):  # a pair not compared on this task
                 continue
-            lines.append(_row([x if x != previous else "", f"> {y}", *cells]))
+            rows.append(_row([x if x != previous else "", f"> {y}", *cells]))
             previous = x
-        parts.append("\n".join(lines))
+        if rows:
+            parts.append("\n".join([f"{_label(task)}:", "", *_header(["Method", "", *by_step]), *rows]))
+    if not parts:
+        return "No pair of methods has scores at the same step."
     return "\n\n".join(parts + ["Bold: the interval excludes 0.5."])
 
 
