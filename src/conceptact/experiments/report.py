@@ -172,14 +172,12 @@ def at_last_step(rows: list[dict]) -> list[dict]:
     last: dict[str, int] = {}
     for r in _ok(rows):
         last[r["task"]] = max(last.get(r["task"], r["step"]), r["step"])
-    return [r for r in rows if r["status"] != OK or r["step"] == last.get(r["task"])]
+    return at_steps(rows, last)
 
 
-def at_step(rows: list[dict], task: str, step: int) -> list[dict]:
-    """``task``'s evaluations at ``step`` (and its rows that are not ok evaluations, for the reasons a seed is
-    dropped).
-    """
-    return [r for r in rows if r["task"] == task and (r["status"] != OK or r["step"] == step)]
+def at_steps(rows: list[dict], steps: Mapping[str, int]) -> list[dict]:
+    """Each task's evaluations at ``steps[task]`` (and every row that is not an ok evaluation)."""
+    return [r for r in rows if r["status"] != OK or r["step"] == steps.get(r["task"])]
 
 
 def score_arrays(
@@ -327,7 +325,7 @@ def poi_per_step(
     for task in tasks:
         out[task] = {}
         for step in sorted({r["step"] for r in _ok(rows) if r["task"] == task}):
-            view = score_arrays(at_step(rows, task, step), [task], methods)
+            view = score_arrays(at_steps(rows, {task: step}), [task], methods)
             if task in view.scores:
                 out[task][str(step)] = poi_estimates(view, pairs, reps, confidence, seed)[task]
     return out
@@ -536,9 +534,10 @@ def _per_step_markdown(report: dict) -> str:
     for task, by_step in report["probability_of_improvement_per_step"].items():
         rows, previous = [], None
         for x, y in pairs:
-            cells = [_estimate(by_step[step].get(f"{x} > {y}"), poi=True) for step in by_step]
-            if all(c == "—" for c in cells):  # a pair not compared on this task
+            key = f"{x} > {y}"
+            if not any(key in estimates for estimates in by_step.values()):  # a pair not compared on this task
                 continue
+            cells = [_estimate(estimates.get(key), poi=True) for estimates in by_step.values()]
             rows.append(_row([x if x != previous else "", f"> {y}", *cells]))
             previous = x
         if rows:
