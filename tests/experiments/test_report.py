@@ -460,7 +460,9 @@ def test_per_object_results_pool_cells_and_skip_files_without_a_table(tmp_path):
         "mean_score": 0.0,
         "areas": areas,
     }
-    write(cell_id("sorting", "conceptact", 1.0, 0), {"red cube": cube(5, 1.0, 0.8, {"B": 1, "A": 4})})
+    trained = {**cube(20, 1.0, 1.0, {"A": 20}), "held_out": False}
+    first = {"red cube": cube(5, 1.0, 0.8, {"B": 1, "A": 4}), "yellow rectangle": cube(5, 0.4, 0.0, {"A": 2})}
+    write(cell_id("sorting", "conceptact", 1.0, 0), {**first, "x": trained})
     write(cell_id("sorting", "conceptact", 1.0, 1), {"red cube": cube(5, 0.6, 0.2, {"A": 1, "B": 2, "None": 2})})
     (root / "runs" / cell_id("sorting", "act", 1.0, 0)).mkdir(parents=True)
     write(cell_id("sorting", "act", 1.0, 1), {})  # an eval.json from before per-object tables
@@ -475,6 +477,46 @@ def test_per_object_results_pool_cells_and_skip_files_without_a_table(tmp_path):
     assert "no per-object table" in skipped[cell_id("sorting", "act", 1.0, 1)]
     md = (root / "report" / "report.md").read_text()
     assert "| sorting | conceptact | red cube | 10 | 80% | 50% | A: 5, B: 3, None: 2 |" in md
+    # Over every held-out type at once (the training type left out): each cell counted once, no areas.
+    pooled = report["per_object_pooled"]["sorting"]["conceptact"]
+    assert pooled["cells"] == 2 and pooled["episodes"] == 15 and "areas" not in pooled
+    assert pooled["grasp_rate"] == pytest.approx(10 / 15) and pooled["success_rate"] == pytest.approx(5 / 15)
+    assert "| sorting | conceptact | *all held-out* | 15 | 67% | 33% | - |" in md
+
+
+def test_the_pooled_held_out_row_weighs_stack_positions_by_episodes(tmp_path):
+    root = make_sweep(tmp_path, lambda *a: 0.5, tasks=("ordering",), fractions=(1.0,), seeds=(0,))
+    path = root / "runs" / cell_id("ordering", "conceptact", 1.0, 0) / "eval.json"
+    path.parent.mkdir(parents=True)
+    sets = {
+        "s00": {"held_out": True, "episodes": 3, "grasp_rate": 1.0, "success_rate": 1 / 3,
+                "position_rates": {"bottom": 1.0, "top": 1 / 3}},
+        "s07": {"held_out": True, "episodes": 1, "grasp_rate": 0.0, "success_rate": 0.0,
+                "position_rates": {"bottom": 0.0, "top": 0.0}},
+    }  # fmt: skip
+    path.write_text(json.dumps({"per_object": sets, "episodes": []}))
+    report = write_report(root, reps=20)
+    pooled = report["per_object_pooled"]["ordering"]["conceptact"]
+    assert pooled["position_rates"] == pytest.approx({"bottom": 0.75, "top": 0.25})
+    md = (root / "report" / "report.md").read_text()
+    assert "| ordering | conceptact | *all held-out* | 4 | 75% | 25% | bottom 75%, top 25% |" in md
+    assert "act" not in report["per_object_pooled"]["ordering"]  # no eval.json: no row, and listed as skipped
+
+
+def test_mean_scores_per_fraction_and_step_say_how_many_seeds_each_is_over(sweep):
+    root, report = sweep
+    sorting = report["mean_scores"]["sorting"]
+    assert sorting["steps"] == [100, 200]
+    keys = [(r["method"], r["fraction"]) for r in sorting["rows"]]
+    assert keys == [("conceptact", 1.0), ("conceptact", 0.5), ("act", 1.0), ("act", 0.5)]
+    gap = sorting["rows"][3]  # act 0.5: seed 2 has no step-200 evaluation
+    assert gap["seeds"] == [3, 2] and gap["score"] == pytest.approx([0.21, 0.205])
+    assert gap["success"] == [None, None]  # the table holds no success rate: said, never taken as 0
+    ordering = {(r["method"], r["fraction"]): r for r in report["mean_scores"]["ordering"]["rows"]}
+    assert ordering[("conceptact", 0.5)]["seeds"] == [2, 2]  # seed 1's cell failed
+    assert ordering[("conceptact", 0.5)]["score"] == pytest.approx([0.81, 0.81])
+    md = (root / "report" / "report.md").read_text().split("## Mean held-out score")[1].split("## Cost")[0]
+    assert "| act | 0.50 | 2–3 | 0.21 |" in md and "| conceptact | 1.00 | 3 | 0.81 | 0.81 | — |" in md
 
 
 def test_a_method_run_on_one_task_only_is_compared_where_it_ran(tmp_path):

@@ -33,7 +33,7 @@ from conceptact import stats
 from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments import report_plots
 from conceptact.experiments.paper_results import BOTH, beside_the_paper, paper_method
-from conceptact.experiments.report_evals import concept_accuracy, final_evals, per_object_results
+from conceptact.experiments.report_evals import ALL_HELD_OUT, concept_accuracy, final_evals, per_object_results
 from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
 from conceptact.experiments.sweep_config import MethodSpec, cell_id
 from conceptact.experiments.sweep_status import cell_costs, cell_times
@@ -72,7 +72,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
     final = score_arrays(at_last_step(rows), tasks, methods)
     evals = final_evals(sweep_dir, rows)  # each finished cell's eval.json, read once
     accuracy, missing_evals = concept_accuracy(evals, tasks, methods)
-    objects, missing_objects = per_object_results(evals, tasks, methods)
+    objects, objects_pooled, missing_objects = per_object_results(evals, tasks, methods)
     failed = failed_cells(rows)
     pairs = comparison_pairs(methods)
     report = {
@@ -86,6 +86,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         "sample_efficiency": metric_estimates(sample, **settings),
         "concept_accuracy": accuracy,
         "per_object": objects,
+        "per_object_pooled": objects_pooled,
         "strata": {
             "definition": STRATUM_DEFINITION,
             "sample_efficiency": _strata_summary(sample),
@@ -104,6 +105,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         + missing_objects,
         "failed_cells": failed,
         "cost": cell_costs(rows, tasks, list(methods)),
+        "mean_scores": mean_scores(rows, tasks, list(methods)),
         "per_cell": per_cell_scores(rows, tasks, list(methods), sweep_dir),
         "cells": {
             "finished": len({r["cell"] for r in rows if r["status"] == OK}),
@@ -353,6 +355,38 @@ def _by_design(excluded: list[dict], specs: Mapping[str, MethodSpec], tasks: lis
     return out
 
 
+def mean_scores(rows: list[dict], tasks: list[str], methods: list[str]) -> dict:
+    """``{task: {"steps": [...], "rows": [{method, fraction, seeds, score, success}]}}``: per method and data
+    fraction (the sweep's order, larger fraction first), the mean over seeds of the normalised held-out score
+    and of the success rate at each evaluation step, lists aligned with ``steps`` (None: no seed evaluated
+    there), and how many seeds each score mean is over: the learning curves' numbers, fraction by fraction.
+    """
+    got: dict[tuple, dict[int, tuple[list, list]]] = {}  # (task, method, fraction) -> step -> (scores, successes)
+    for r in _ok(rows):
+        scores, successes = got.setdefault((r["task"], r["method"], r["fraction"]), {}).setdefault(r["step"], ([], []))
+        scores.append(r["normalized_score"])
+        if r["success_rate"] is not None:
+            successes.append(r["success_rate"])
+    rank = {m: i for i, m in enumerate(methods)}
+    out = {}
+    for task in tasks:
+        keys = sorted((k for k in got if k[0] == task), key=lambda k: (rank.get(k[1], len(rank)), -k[2]))
+        steps = sorted({step for k in keys for step in got[k]})
+        out[task] = {"steps": steps, "rows": []}
+        for key in keys:
+            at = [got[key].get(step, ([], [])) for step in steps]
+            out[task]["rows"].append(
+                {
+                    "method": key[1],
+                    "fraction": key[2],
+                    "seeds": [len(scores) for scores, _ in at],
+                    "score": [float(np.mean(scores)) if scores else None for scores, _ in at],
+                    "success": [float(np.mean(successes)) if successes else None for _, successes in at],
+                }
+            )
+    return out
+
+
 def per_cell_scores(rows: list[dict], tasks: list[str], methods: list[str], sweep_dir: Path) -> dict:
     """``{task: {"steps": [...], "cells": [{cell, task, method, fraction, seed, scores, train_s, trained_on}]}}``:
     every finished cell's normalised score at each evaluation, by method (the sweep's order), larger
@@ -498,6 +532,8 @@ def render_markdown(report: dict, sweep_dir: Path) -> str:
         "",
         _object_table(report),
     ]
+    lines += ["", "## Mean held-out score at each evaluation (over seeds, per data fraction)", ""]
+    lines += [_mean_table(report)]
     lines += ["", "## Cost (finished cells, as measured)", "", _cost_table(report)]
     lines += ["", "## Every finished cell (normalised held-out score at each evaluation)", "", _cell_table(report)]
     if report["excluded"]:
@@ -614,7 +650,8 @@ def _concept_table(report: dict) -> str:
 
 def _object_table(report: dict) -> str:
     """Per task, method and held-out object type: grasped, sorted right, and where it went (sorting: the area
-    it ended in; ordering: each stack position right, and the first pick).
+    it ended in; ordering: each stack position right, and the first pick); after a method's types, where it has
+    more than one, the same over all of them at once.
     """
     objects = report.get("per_object") or {}
     if not objects:
@@ -627,11 +664,37 @@ def _object_table(report: dict) -> str:
                     continue
                 where = ", ".join(f"{a}: {n}" for a, n in (r.get("areas") or {}).items())
                 where = where or ", ".join(f"{k} {v:.0%}" for k, v in (r.get("position_rates") or {}).items())
-                grasp, success = r.get("grasp_rate"), r.get("success_rate")
-                lines.append(
-                    _row([task, method, name, str(r["episodes"]), f"{grasp:.0%}", f"{success:.0%}", where or "-"])
-                )
+                lines.append(_object_row(task, method, name, r, where))
+            pooled = (report.get("per_object_pooled") or {}).get(task, {}).get(method)
+            if pooled and sum(r["held_out"] for r in rows.values()) > 1:
+                where = ", ".join(f"{k} {v:.0%}" for k, v in (pooled.get("position_rates") or {}).items())
+                lines.append(_object_row(task, method, f"*{ALL_HELD_OUT}*", pooled, where))
     return "\n".join(lines)
+
+
+def _object_row(task: str, method: str, name: str, r: dict, where: str) -> str:
+    grasp, success = r.get("grasp_rate"), r.get("success_rate")
+    grasp, success = (f"{x:.0%}" if x is not None else "—" for x in (grasp, success))
+    return _row([task, method, name, str(r["episodes"]), grasp, success, where or "-"])
+
+
+def _mean_table(report: dict) -> str:
+    """Per task, a row per method and fraction: the mean score at each step, the success rate at the last."""
+    parts = []
+    for task, t in (report.get("mean_scores") or {}).items():
+        if not t["rows"]:
+            continue
+        last = t["steps"][-1]
+        lines = [f"{_label(task)}:", ""]
+        lines += _header(["Method", "Fraction", "Seeds", *(f"step {s}" for s in t["steps"]), f"Success at {last}"])
+        for r in t["rows"]:
+            seeds = sorted(set(r["seeds"]))
+            seeds = str(seeds[0]) if len(seeds) == 1 else f"{seeds[0]}–{seeds[-1]}"
+            cells = [f"{x:.2f}" if x is not None else "—" for x in r["score"]]
+            success = f"{r['success'][-1]:.0%}" if r["success"][-1] is not None else "—"
+            lines.append(_row([r["method"], f"{r['fraction']:.2f}", seeds, *cells, success]))
+        parts.append("\n".join(lines))
+    return "\n\n".join(parts) or "No finished evaluation."
 
 
 def _cost_table(report: dict) -> str:

@@ -101,17 +101,24 @@ def concept_accuracy(evals: list[CellEval], tasks: list[str], methods: Mapping[s
     return out, skipped
 
 
+ALL_HELD_OUT = "all held-out"  # the pooled row's name in report.md
+_RATES = ("grasp_rate", "success_rate", "mean_score", "placed_rate")
+
+
 def per_object_results(
     evals: list[CellEval], tasks: list[str], methods: Mapping[str, object]
-) -> tuple[dict, list[dict]]:
+) -> tuple[dict, dict, list[dict]]:
     """``{task: {method: {object type: row}}}``: each finished cell's final held-out ``per_object`` table,
     pooled over seeds and fractions (rates weighted by episodes; sorting's ``areas`` and ordering's
-    ``position_rates`` pooled the same way; ``cells`` counts the cells). Cells whose eval.json has no
-    per-object table (written before it existed) are listed as skipped.
+    ``position_rates`` pooled the same way; ``cells`` counts the cells); ``{task: {method: row}}``: the same
+    over every held-out object type at once (no ``areas``: each type has its own right area, so the counts
+    would mix answers); and the cells whose eval.json has no per-object table (written before it existed),
+    listed as skipped.
     """
     from conceptact.evaluation.results import areas_in_order  # (the evaluation package loads the simulator)
 
     pooled: dict[tuple[str, str], dict[str, dict]] = {}  # (task, method) -> object type -> sums
+    everything: dict[tuple[str, str], dict] = {}  # (task, method) -> sums over the held-out types
     skipped = []
     for e in evals:
         table = e.result.get("per_object") if e.result is not None else None
@@ -119,38 +126,51 @@ def per_object_results(
             why = None if e.result is None else f"{e.path} has no per-object table (written before it existed)"
             skipped.append(e.skipped("per_object", why))
             continue
+        held_out = [r for r in table.values() if r.get("held_out", False)]
+        if held_out:
+            total = everything.setdefault((e.task, e.method), _sums(True))
+            total["cells"] += 1
+            for r in held_out:
+                _add(total, r, areas=False)
         for name, r in table.items():
-            n = int(r["episodes"])
-            acc = pooled.setdefault((e.task, e.method), {}).setdefault(
-                name,
-                {
-                    "held_out": r.get("held_out", False),
-                    "cells": 0,
-                    "episodes": 0,
-                    "sums": {},
-                    "areas": {},
-                    "positions": {},
-                },
-            )
+            acc = pooled.setdefault((e.task, e.method), {}).setdefault(name, _sums(r.get("held_out", False)))
             acc["cells"] += 1
-            acc["episodes"] += n
-            for key in ("grasp_rate", "success_rate", "mean_score", "placed_rate"):
-                if r.get(key) is not None:
-                    acc["sums"][key] = acc["sums"].get(key, 0.0) + n * float(r[key])
-            for area, count in (r.get("areas") or {}).items():
-                acc["areas"][area] = acc["areas"].get(area, 0) + int(count)
-            for position, rate in (r.get("position_rates") or {}).items():
-                acc["positions"][position] = acc["positions"].get(position, 0.0) + n * rate
+            _add(acc, r)
     out: dict = {}
+    out_all: dict = {}
     for task in tasks:
         for method in methods:
             for name, acc in pooled.get((task, method), {}).items():
-                n = acc["episodes"]
-                row = {"held_out": acc["held_out"], "cells": acc["cells"], "episodes": n}
-                row.update({key: total / n for key, total in acc["sums"].items()})
+                row = _row(acc)
                 if acc["areas"]:
                     row["areas"] = areas_in_order(acc["areas"])
-                if acc["positions"]:
-                    row["position_rates"] = {k: v / n for k, v in acc["positions"].items()}
                 out.setdefault(task, {}).setdefault(method, {})[name] = row
-    return out, skipped
+            if (task, method) in everything:
+                out_all.setdefault(task, {})[method] = _row(everything[(task, method)])
+    return out, out_all, skipped
+
+
+def _sums(held_out: bool) -> dict:
+    return {"held_out": held_out, "cells": 0, "episodes": 0, "sums": {}, "areas": {}, "positions": {}}
+
+
+def _add(acc: dict, r: dict, areas: bool = True) -> None:
+    """One cell's row for one object type into ``acc``: rates as episode-weighted sums, areas as counts."""
+    n = int(r["episodes"])
+    acc["episodes"] += n
+    for key in _RATES:
+        if r.get(key) is not None:
+            acc["sums"][key] = acc["sums"].get(key, 0.0) + n * float(r[key])
+    for area, count in (r.get("areas") or {}).items() if areas else ():
+        acc["areas"][area] = acc["areas"].get(area, 0) + int(count)
+    for position, rate in (r.get("position_rates") or {}).items():
+        acc["positions"][position] = acc["positions"].get(position, 0.0) + n * rate
+
+
+def _row(acc: dict) -> dict:
+    n = acc["episodes"]
+    row = {"held_out": acc["held_out"], "cells": acc["cells"], "episodes": n}
+    row.update({key: total / n for key, total in acc["sums"].items()})
+    if acc["positions"]:
+        row["position_rates"] = {k: v / n for k, v in acc["positions"].items()}
+    return row
