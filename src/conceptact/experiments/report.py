@@ -361,30 +361,38 @@ def mean_scores(rows: list[dict], tasks: list[str], methods: list[str]) -> dict:
     and of the success rate at each evaluation step, lists aligned with ``steps`` (None: no seed evaluated
     there), and how many seeds each score mean is over: the learning curves' numbers, fraction by fraction.
     """
-    got: dict[tuple, dict[int, tuple[list, list]]] = {}  # (task, method, fraction) -> step -> (scores, successes)
-    for r in _ok(rows):
-        scores, successes = got.setdefault((r["task"], r["method"], r["fraction"]), {}).setdefault(r["step"], ([], []))
-        scores.append(r["normalized_score"])
-        if r["success_rate"] is not None:
-            successes.append(r["success_rate"])
-    rank = {m: i for i, m in enumerate(methods)}
+    ok = _ok(rows)
     out = {}
     for task in tasks:
-        keys = sorted((k for k in got if k[0] == task), key=lambda k: (rank.get(k[1], len(rank)), -k[2]))
-        steps = sorted({step for k in keys for step in got[k]})
-        out[task] = {"steps": steps, "rows": []}
-        for key in keys:
-            at = [got[key].get(step, ([], [])) for step in steps]
-            out[task]["rows"].append(
-                {
-                    "method": key[1],
-                    "fraction": key[2],
-                    "seeds": [len(scores) for scores, _ in at],
-                    "score": [float(np.mean(scores)) if scores else None for scores, _ in at],
-                    "success": [float(np.mean(successes)) if successes else None for _, successes in at],
-                }
+        mine = [r for r in ok if r["task"] == task]
+        steps = sorted({r["step"] for r in mine})
+        curves = {}  # fraction -> (score curves, success curves), larger fraction first
+        for fraction in sorted({r["fraction"] for r in mine}, reverse=True):
+            at = [r for r in mine if r["fraction"] == fraction]
+            curves[fraction] = (
+                _curves(methods, at, "step", "normalized_score"),
+                _curves(methods, at, "step", "success_rate"),
             )
+        out[task] = {
+            "steps": steps,
+            "rows": [
+                {
+                    "method": m,
+                    "fraction": fraction,
+                    "seeds": [len(score[m].get(step, [])) for step in steps],
+                    "score": [_mean(score[m].get(step)) for step in steps],
+                    "success": [_mean(success.get(m, {}).get(step)) for step in steps],
+                }
+                for m in methods
+                for fraction, (score, success) in curves.items()
+                if m in score
+            ],
+        }
     return out
+
+
+def _mean(values: list[float] | None) -> float | None:
+    return float(np.mean(values)) if values else None
 
 
 def per_cell_scores(rows: list[dict], tasks: list[str], methods: list[str], sweep_dir: Path) -> dict:
@@ -662,17 +670,16 @@ def _object_table(report: dict) -> str:
             for name, r in rows.items():
                 if not r["held_out"]:
                     continue
-                where = ", ".join(f"{a}: {n}" for a, n in (r.get("areas") or {}).items())
-                where = where or ", ".join(f"{k} {v:.0%}" for k, v in (r.get("position_rates") or {}).items())
-                lines.append(_object_row(task, method, name, r, where))
+                lines.append(_object_row(task, method, name, r))
             pooled = (report.get("per_object_pooled") or {}).get(task, {}).get(method)
             if pooled and sum(r["held_out"] for r in rows.values()) > 1:
-                where = ", ".join(f"{k} {v:.0%}" for k, v in (pooled.get("position_rates") or {}).items())
-                lines.append(_object_row(task, method, f"*{ALL_HELD_OUT}*", pooled, where))
+                lines.append(_object_row(task, method, f"*{ALL_HELD_OUT}*", pooled))
     return "\n".join(lines)
 
 
-def _object_row(task: str, method: str, name: str, r: dict, where: str) -> str:
+def _object_row(task: str, method: str, name: str, r: dict) -> str:
+    where = ", ".join(f"{a}: {n}" for a, n in (r.get("areas") or {}).items())
+    where = where or ", ".join(f"{k} {v:.0%}" for k, v in (r.get("position_rates") or {}).items())
     grasp, success = r.get("grasp_rate"), r.get("success_rate")
     grasp, success = (f"{x:.0%}" if x is not None else "—" for x in (grasp, success))
     return _row([task, method, name, str(r["episodes"]), grasp, success, where or "-"])

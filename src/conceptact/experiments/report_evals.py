@@ -131,7 +131,7 @@ def per_object_results(
             total = everything.setdefault((e.task, e.method), _sums(True))
             total["cells"] += 1
             for r in held_out:
-                _add(total, r, areas=False)
+                _add(total, r)
         for name, r in table.items():
             acc = pooled.setdefault((e.task, e.method), {}).setdefault(name, _sums(r.get("held_out", False)))
             acc["cells"] += 1
@@ -154,20 +154,21 @@ def _sums(held_out: bool) -> dict:
     return {"held_out": held_out, "cells": 0, "episodes": 0, "sums": {}, "areas": {}, "positions": {}}
 
 
-def _add(acc: dict, r: dict, areas: bool = True) -> None:
+def _add(acc: dict, r: dict) -> None:
     """One cell's row for one object type into ``acc``: rates as episode-weighted sums, areas as counts."""
     n = int(r["episodes"])
     acc["episodes"] += n
     for key in _RATES:
         if r.get(key) is not None:
             acc["sums"][key] = acc["sums"].get(key, 0.0) + n * float(r[key])
-    for area, count in (r.get("areas") or {}).items() if areas else ():
+    for area, count in (r.get("areas") or {}).items():
         acc["areas"][area] = acc["areas"].get(area, 0) + int(count)
     for position, rate in (r.get("position_rates") or {}).items():
         acc["positions"][position] = acc["positions"].get(position, 0.0) + n * rate
 
 
 def _row(acc: dict) -> dict:
+    """The pooled rates; ``areas`` are left to the caller (a per-type row has them, the all-held-out row not)."""
     n = acc["episodes"]
     row = {"held_out": acc["held_out"], "cells": acc["cells"], "episodes": n}
     row.update({key: total / n for key, total in acc["sums"].items()})
