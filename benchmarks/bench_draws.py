@@ -1,0 +1,221 @@
+"""Every draw: one recipe trained on several seeds, each scored on the training configurations.
+
+    .venv/bin/python benchmarks/bench_draws.py --dataset demo_output/dataset --label baseline --seeds 0 1 2 3 4 \
+        [--methods act conceptact] [--steps 5000] [--policy.FIELD=VALUE ...] [--train.FIELD=VALUE ...]
+    .venv/bin/python benchmarks/bench_draws.py --table outputs/draws      # the distribution per label × method
+
+A *draw* is one training seed (it also seeds the evaluation's initial states) on the machine at hand: the demo's
+recipe at ``--seed N`` on the demo's data. Each (label, seed, method) trains through ``conceptact.training.train``
+at the ``cpu`` preset plus the overrides, as ``make demo`` does (5000 steps, batch 8, every episode in training),
+then rolls out ``--episodes`` training-configuration episodes spread over the split. The held-out configurations
+are not touched unless ``--held-out`` is given, which is for the recipe finally chosen only (docs/learning.md,
+"Every draw": choosing without peeking).
+
+Jobs run two at a time, one per core, as the demo runs its methods. Each finished job writes
+``OUT/LABEL/s{seed}_{method}.json`` (atomically); a rerun skips finished jobs and resumes a stopped one from its
+last checkpoint, so the script can be stopped and started again. The table gives, per label and method, the
+min / median / max over draws of grasp, success, score and the median closing error, and the CPU of each draw.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import statistics
+import sys
+import time
+from pathlib import Path
+
+METRICS = (("grasp_rate", "grasp", "{:.0%}"), ("success_rate", "success", "{:.0%}"), ("mean_score", "score", "{:.2f}"))
+
+
+def parse() -> tuple[argparse.Namespace, list[str]]:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--dataset", action="append", help="training data (the demo's: demo_output/dataset)")
+    p.add_argument("--label", help="the recipe's name in the table (required unless --table)")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4], help="the draws (dev seeds: 0–4)")
+    p.add_argument("--methods", nargs="+", default=["act", "conceptact"])
+    p.add_argument("--steps", type=int, default=5000, help="training steps (the demo's sorting budget)")
+    p.add_argument("--episodes", type=int, default=20, help="training-configuration episodes per draw")
+    p.add_argument("--held-out", action="store_true", help="also evaluate the held-out configurations (chosen recipe)")
+    p.add_argument("--max-steps", type=int, default=None, help="shorter evaluation episodes (smoke runs)")
+    p.add_argument("--workers", type=int, default=None, help="jobs side by side (default: one per core)")
+    p.add_argument("--out", type=Path, default=Path("outputs/draws"))
+    p.add_argument("--table", type=Path, default=None, metavar="OUT", help="print the table of OUT and exit")
+    args, overrides = p.parse_known_args()
+    if args.table is None and (not args.dataset or not args.label):
+        p.error("--dataset and --label are required (or --table OUT)")
+    return args, overrides
+
+
+def job(spec: dict) -> dict:
+    """Train one draw of one method (resuming a stopped run) and evaluate it: the record written to disk."""
+    from conceptact.atomic import atomic_write_bytes
+    from conceptact.evaluation import EvalConfig, evaluate_policy
+    from conceptact.machine import read_machines
+    from conceptact.policies import load_policy
+    from conceptact.sim import get_task
+    from conceptact.training import TrainConfig, apply_overrides, load_run_config, train
+    from conceptact.training.checkpoint import resolve_policy_dir
+    from conceptact.training.logger import read_metrics
+
+    run = Path(spec["run"])
+    cfg = TrainConfig(
+        datasets=spec["datasets"],
+        method=spec["method"],
+        preset="cpu",
+        steps=spec["steps"],
+        batch_size=8,
+        holdout=0.0,
+        seed=spec["seed"],
+        out=str(run),
+        log_every=50,
+        val_every=spec["steps"],
+        save_every=1000,
+        keep_checkpoints=1,
+        progress=False,
+    )
+    cfg = apply_overrides(cfg, spec["overrides"])
+    tic = time.perf_counter()
+    resume = (run / "checkpoints").is_dir() and any((run / "checkpoints").iterdir())
+    if run.exists() and not resume:
+        shutil.rmtree(run)  # stopped before its first checkpoint
+    train(cfg, resume=resume, policy_config_dict=load_run_config(run)[1] if resume else None)
+    wall = time.perf_counter() - tic
+    policy = load_policy(resolve_policy_dir(run))
+    task = get_task("sorting")
+    spread = task.spread_configurations("train", spec["episodes"])
+    base = EvalConfig(task="sorting", seed=spec["seed"], max_steps=spec["max_steps"], batch=4)
+    parts = {
+        "train_configs": base.replace(split="train", configs=tuple(c.id for c in spread), episodes=spec["episodes"])
+    }
+    if spec["held_out"]:
+        parts["held_out"] = base.replace(split="eval", episodes=spec["episodes"])
+    train_records = [r for r in read_metrics(run) if r.get("split") == "train"]
+    last = train_records[-1] if train_records else {}
+    record = {
+        "label": spec["label"],
+        "seed": spec["seed"],
+        "method": spec["method"],
+        "steps": spec["steps"],
+        "overrides": spec["overrides"],
+        "datasets": spec["datasets"],
+        "train_wall_s": round(wall, 1),
+        "train_time_s": last.get("train_time_s"),
+        "final_loss": {k: last.get(k) for k in ("loss", "l1_loss", "kl_loss", "concept_loss") if k in last},
+        "machines": read_machines(run),
+    }
+    for name, ecfg in parts.items():
+        result = evaluate_policy(policy, ecfg, progress=False)
+        record[name] = {
+            **result.summary(),
+            "concept_accuracy": result.concept_accuracy(),
+            "per_object": result.per_object(),
+        }
+    path = Path(spec["result"])
+    atomic_write_bytes(path, json.dumps(record, indent=2).encode())
+    tc = record["train_configs"]
+    print(
+        f"[{spec['label']} s{spec['seed']} {spec['method']}] training configurations: grasp {tc['grasp_rate']:.0%}, "
+        f"success {tc['success_rate']:.0%}, score {tc['mean_score']:.2f}; trained in {wall / 60:.1f} min",
+        flush=True,
+    )
+    return record
+
+
+def read_records(out: Path) -> list[dict]:
+    """Every finished job's record under OUT (OUT/LABEL/s*_*.json), in label then seed order."""
+    return [json.loads(p.read_text()) for p in sorted(out.glob("*/s*_*.json"))]
+
+
+def cpu_of(record: dict) -> str:
+    """The CPU the draw trained on (the first machines.jsonl line), short: 'AMD EPYC (avx2)'."""
+    from conceptact.machine import machine_label
+
+    machines = record.get("machines") or []
+    return machine_label(machines[0]) if machines else "?"
+
+
+def spread(values: list[float], fmt: str) -> str:
+    """``min / median / max`` of the draws' values."""
+    if not values:
+        return "-"
+    return " / ".join(fmt.format(v) for v in (min(values), statistics.median(values), max(values)))
+
+
+def table(out: Path, part: str = "train_configs") -> str:
+    """Markdown: one row per label × method, min / median / max over its draws, then the per-draw values."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in read_records(out):
+        if part in r:
+            groups.setdefault((r["label"], r["method"]), []).append(r)
+    head = " | ".join(name for _, name, _ in METRICS)
+    rows = [
+        f"| recipe | method | draws | {head} (min / median / max) | closing mm (median of draws) "
+        "| per draw (seed: grasp, success) | CPUs |",
+        "| --- | --- | ---: | " + " | ".join("---" for _ in METRICS) + " | ---: | --- | --- |",
+    ]
+    for (label, method), records in groups.items():
+        records.sort(key=lambda r: r["seed"])
+        cells = [spread([r[part][key] for r in records], fmt) for key, _, fmt in METRICS]
+        mm = [r[part]["median_closing_error_mm"] for r in records if r[part]["median_closing_error_mm"] is not None]
+        draws = ", ".join(f"{r['seed']}: {r[part]['grasp_rate']:.0%} {r[part]['success_rate']:.0%}" for r in records)
+        cpus = ", ".join(sorted({cpu_of(r) for r in records}))
+        rows.append(
+            f"| {label} | {method} | {len(records)} | {' | '.join(cells)} "
+            f"| {statistics.median(mm):.1f} | {draws} | {cpus} |"
+            if mm
+            else f"| {label} | {method} | {len(records)} | {' | '.join(cells)} | - | {draws} | {cpus} |"
+        )
+    return "\n".join(rows)
+
+
+def main() -> None:
+    args, overrides = parse()
+    if args.table is not None:
+        print(table(args.table))
+        if any("held_out" in r for r in read_records(args.table)):
+            print("\nHeld-out configurations (the chosen recipe only):\n")
+            print(table(args.table, "held_out"))
+        return
+    from conceptact.training import TrainConfig, apply_overrides
+    from conceptact.workers import each_in_processes, worker_count
+
+    apply_overrides(TrainConfig(datasets=args.dataset), overrides)  # a typo fails now, not in a worker
+    root = args.out / args.label
+    root.mkdir(parents=True, exist_ok=True)
+    specs = []
+    for seed in args.seeds:
+        for method in args.methods:
+            result = root / f"s{seed}_{method}.json"
+            if result.exists():
+                print(f"[{args.label} s{seed} {method}] done earlier: {result}", flush=True)
+                continue
+            specs.append(
+                {
+                    "label": args.label,
+                    "seed": seed,
+                    "method": method,
+                    "steps": args.steps,
+                    "episodes": args.episodes,
+                    "held_out": args.held_out,
+                    "max_steps": args.max_steps,
+                    "datasets": [str(d) for d in args.dataset],
+                    "overrides": overrides,
+                    "run": str(root / "runs" / f"s{seed}_{method}"),
+                    "result": str(result),
+                }
+            )
+    workers = worker_count(len(specs), args.workers)
+    if workers > 1:
+        for _ in each_in_processes(job, specs, workers):
+            pass
+    else:
+        for spec in specs:
+            job(spec)
+    print(table(args.out))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
