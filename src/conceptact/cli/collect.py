@@ -23,6 +23,14 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--image-size", type=int, nargs=2, default=(96, 128), metavar=("H", "W"))
     p.add_argument("--video-codec", choices=("av1", "h264"), default="av1")
+    p.add_argument(
+        "--noise",
+        type=float,
+        default=0.0,
+        metavar="DEG",
+        help="perturb the executed arm-joint targets by correlated noise of this std in degrees (DART); the "
+        "recorded actions stay the demonstrator's corrections (0: off; 1 deg moves the hand ≈ 4 mm)",
+    )
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset at --out")
     p.add_argument(
         "--workers",
@@ -53,6 +61,7 @@ def run(args) -> int:
             overwrite=args.overwrite,
             progress=not args.no_progress,
             workers=args.workers,
+            noise=args.noise,
         )
     except DemonstratorFailed as err:
         raise CLIError(str(err)) from None

@@ -15,14 +15,15 @@ def ensure_demonstrations(
     progress: bool = True,
     rule: str | None = None,
     workers: int | None = None,
+    noise: float = 0.0,
 ) -> Path:
     """A LeRobot dataset of ``task``'s training configurations at ``path``: reused when it already holds the
-    expected number of episodes under the same rule (collection is deterministic in ``seed``), else collected
-    afresh.
+    expected number of episodes under the same rule and demonstrator noise (collection is deterministic in
+    ``seed``), else collected afresh.
     """
     from conceptact.data import LeRobotDataset
     from conceptact.sim import get_task
-    from conceptact.sim.collect import collect_demonstrations
+    from conceptact.sim.collect import collect_demonstrations, noise_source
     from conceptact.training.setup import dataset_rule
 
     resolved = get_task(task, rule)
@@ -31,7 +32,9 @@ def ensure_demonstrations(
     if path.exists():
         try:
             ds = LeRobotDataset(path)
-            if ds.num_episodes == expected and dataset_rule([ds], task) in (resolved.rule, None):
+            source = (ds.concepts.source if ds.concepts is not None else None) or {}
+            same_noise = {k: v for k, v in source.items() if k.startswith("demonstrator_noise")} == noise_source(noise)
+            if ds.num_episodes == expected and dataset_rule([ds], task) in (resolved.rule, None) and same_noise:
                 print(f"reusing {path} ({ds.num_episodes} episodes, rule {resolved.rule})", flush=True)
                 return path
         except (ValueError, FileNotFoundError, KeyError):
@@ -48,6 +51,7 @@ def ensure_demonstrations(
             overwrite=True,
             progress=progress,
             workers=workers,
+            noise=noise,
         ),
         flush=True,
     )

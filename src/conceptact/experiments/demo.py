@@ -59,6 +59,8 @@ class DemoConfig:
     train_eval_episodes: int = 20  # in-distribution comparison: training configurations spread over the split
     seed: int = 0
     configs: tuple[str, ...] | None = None  # training configurations to collect (None: the whole train split)
+    # Demonstrator noise in degrees (``conceptact collect --noise``): executed targets perturbed, labels kept.
+    noise: float = 0.0
     workers: int | None = None  # processes training/evaluating methods side by side (None: one per method ≤ cores)
     progress: bool = True
     policy: dict = field(default_factory=dict)  # policy overrides (tests shrink the model)
@@ -156,7 +158,7 @@ def collect_dataset(cfg: DemoConfig, path: Path) -> Path:
     from conceptact.experiments.collection import ensure_demonstrations
 
     return ensure_demonstrations(
-        cfg.task, path, cfg.episodes_per_config, cfg.configs, cfg.seed, cfg.progress, rule=cfg.rule
+        cfg.task, path, cfg.episodes_per_config, cfg.configs, cfg.seed, cfg.progress, rule=cfg.rule, noise=cfg.noise
     )
 
 

@@ -6,6 +6,11 @@ targets the demonstrator sent in it, the configuration's specific description as
 configuration's concepts in ``meta/concepts.json``. An episode that misses full score (rare, see
 ``benchmarks/bench_sim.py success``) is discarded and retried with a fresh seed, so datasets hold only
 successful demonstrations; the summary says how many were retried.
+
+``noise`` (``conceptact collect --noise DEG``) perturbs the executed arm targets (``sim.demonstrator.ActionNoise``)
+while the recorded action stays the demonstrator's, so the data shows corrections back to the path. Its own
+generator is seeded beside the demonstrator's, so noise 0 leaves every byte as it was; the dataset's
+``meta/concepts.json`` ``source`` records the scale.
 """
 
 from __future__ import annotations
@@ -20,6 +25,21 @@ import numpy as np
 from conceptact.constants import ACTION, OBS_STATE, image_key
 
 MAX_ATTEMPTS = 5  # per episode, before giving up on a configuration
+NOISE_STREAM = 1  # appended to an attempt's demonstrator seed: the noise generator's own stream
+NOISE_TAU_STEPS = 10.0  # the noise's time constant (1/3 s at 30 Hz): long enough for the arm to follow it
+
+
+def noise_source(noise_deg: float) -> dict[str, str]:
+    """What ``meta/concepts.json`` records of the demonstrator noise ({} without it: the meta stays as before)."""
+    if not noise_deg:
+        return {}
+    return {
+        "demonstrator_noise_deg": f"{noise_deg:g}",
+        "demonstrator_noise": (
+            f"executed arm-joint targets perturbed by Ornstein-Uhlenbeck noise (std {noise_deg:g} deg, "
+            f"tau {NOISE_TAU_STEPS:g} steps); the recorded actions are the demonstrator's unperturbed targets"
+        ),
+    }
 
 
 @dataclass
@@ -29,12 +49,20 @@ class CollectSummary:
     configurations: int
     frames: int
     retries: int
+    noise_deg: float = 0.0
+
+    @property
+    def success_rate(self) -> float:
+        """The demonstrator's share of attempts that reached full score (every episode kept is one)."""
+        return self.episodes / max(1, self.episodes + self.retries)
 
     def __str__(self) -> str:
         per = self.episodes // max(1, self.configurations)
+        noise = f", executed targets perturbed by {self.noise_deg:g}° noise" if self.noise_deg else ""
         return (
             f"wrote {self.path}: {self.episodes} episodes ({self.configurations} configurations × {per}), "
-            f"{self.frames} frames; {self.retries} failed demonstrations retried"
+            f"{self.frames} frames; {self.retries} failed demonstrations retried "
+            f"(demonstrator success {self.success_rate:.0%}{noise})"
         )
 
 
@@ -78,17 +106,23 @@ def attempt_seeds(seed: int, job: int, jobs: int, attempt: int) -> tuple[list[in
     return [seed, stream], seed * 1_000_003 + stream
 
 
-def record_job(env, demo, config, seed: int, job: int, jobs: int) -> tuple[dict[str, np.ndarray], int]:
+def record_job(
+    env, demo, config, seed: int, job: int, jobs: int, noise_deg: float = 0.0
+) -> tuple[dict[str, np.ndarray], int]:
     """One successful demonstration of ``config`` (retrying up to ``MAX_ATTEMPTS``): its frames as arrays
-    stacked per feature (the observation with the action taken in it) and the number of failed attempts.
+    stacked per feature (the observation with the demonstrator's action in it) and the number of failed
+    attempts. ``noise_deg`` > 0 perturbs what the arm executes, not what is recorded.
     """
-    from conceptact.sim.demonstrator import run_episode
+    from conceptact.sim.demonstrator import ActionNoise, run_episode
 
     for attempt in range(MAX_ATTEMPTS):
         rng_seed, reset_seed = attempt_seeds(seed, job, jobs, attempt)
         demo.rng = np.random.default_rng(rng_seed)
+        noise = None
+        if noise_deg:
+            noise = ActionNoise(noise_deg, np.random.default_rng([*rng_seed, NOISE_STREAM]), NOISE_TAU_STEPS)
         frames: list[dict] = []
-        info = run_episode(env, demo, seed=reset_seed, config=config.id, on_step=_append_to(frames))
+        info = run_episode(env, demo, seed=reset_seed, config=config.id, on_step=_append_to(frames), noise=noise)
         if info["is_success"]:
             return {k: np.stack([f[k] for f in frames]) for k in frames[0]}, attempt
     raise DemonstratorFailed(f"configuration {config.id}: the demonstrator failed {MAX_ATTEMPTS} times")
@@ -105,7 +139,7 @@ def _record_in_worker(job: tuple) -> tuple[dict[str, np.ndarray], int]:
     from conceptact.sim.demonstrator import ScriptedDemonstrator
     from conceptact.sim.env import make_env
 
-    task, rule, image_size, config_id, seed, index, jobs = job
+    task, rule, image_size, config_id, seed, index, jobs, noise_deg = job
     key = (task, rule, image_size)
     if _WORKER.get("key") != key:
         if "env" in _WORKER:
@@ -113,7 +147,7 @@ def _record_in_worker(job: tuple) -> tuple[dict[str, np.ndarray], int]:
         env = make_env(task, rule=rule, image_size=image_size, terminate_on_success=False)
         _WORKER.update(key=key, env=env, demo=ScriptedDemonstrator(env))
     env = _WORKER["env"]
-    return record_job(env, _WORKER["demo"], env.task.configuration(config_id), seed, index, jobs)
+    return record_job(env, _WORKER["demo"], env.task.configuration(config_id), seed, index, jobs, noise_deg)
 
 
 def collection_workers(episodes: int, requested: int | None = None) -> int:
@@ -140,6 +174,7 @@ def collect_demonstrations(
     overwrite: bool = False,
     progress: bool = True,
     workers: int | None = None,
+    noise: float = 0.0,
 ) -> CollectSummary:
     """Record ``episodes_per_config`` demonstrations of every selected configuration into a new dataset.
 
@@ -159,6 +194,9 @@ def collect_demonstrations(
         raise FileExistsError(f"{out}: already exists; pass --overwrite to replace it")
     if episodes_per_config < 1:
         raise ValueError(f"--episodes-per-config must be >= 1, got {episodes_per_config}")
+    if not (isinstance(noise, (int, float)) and 0.0 <= noise <= 10.0):
+        raise ValueError(f"--noise {noise!r}: expected degrees between 0 (off) and 10")
+    noise = float(noise)
     env = make_env(task, rule=rule, image_size=tuple(image_size), terminate_on_success=False)
     try:
         chosen = select_configurations(env.task, split, configs)
@@ -168,7 +206,8 @@ def collect_demonstrations(
             features=features(env),
             robot_type="so100",
             concept_schema=env.task.concept_schema,
-            concept_source={"task": env.task.name, "rule": env.task.rule},  # the targets depend on the rule
+            # the targets depend on the rule; noisy data says so
+            concept_source={"task": env.task.name, "rule": env.task.rule, **noise_source(noise)},
             video_codec=video_codec,
             overwrite=overwrite,
         )
@@ -176,11 +215,13 @@ def collect_demonstrations(
         n = collection_workers(len(jobs), workers)
         if n > 1:
             env.close()  # the workers build their own
-            args = [(task, env.task.rule, tuple(image_size), c.id, seed, j, len(jobs)) for j, c in enumerate(jobs)]
+            args = [
+                (task, env.task.rule, tuple(image_size), c.id, seed, j, len(jobs), noise) for j, c in enumerate(jobs)
+            ]
             episodes = imap_in_processes(_record_in_worker, args, n)
         else:
             demo = ScriptedDemonstrator(env)
-            episodes = (record_job(env, demo, c, seed, j, len(jobs)) for j, c in enumerate(jobs))
+            episodes = (record_job(env, demo, c, seed, j, len(jobs), noise) for j, c in enumerate(jobs))
         retries, frames = 0, 0
         # The writer finalizes on success and on any error (Ctrl-C, SIGTERM) discards the partial dataset;
         # closing the episodes stops the workers at once, not whenever the generator is collected.
@@ -197,4 +238,4 @@ def collect_demonstrations(
                 retries += failed
     finally:
         env.close()
-    return CollectSummary(out, len(jobs), len(chosen), frames, retries)
+    return CollectSummary(out, len(jobs), len(chosen), frames, retries, noise)

@@ -14,7 +14,9 @@ Usage (one action per control step)::
     while not demo.done:
         obs, reward, terminated, truncated, info = env.step(demo.act(obs))
 
-``run_episode`` wraps that loop.
+``run_episode`` wraps that loop. Given an ``ActionNoise`` it executes perturbed targets while the recorded
+action stays the demonstrator's own (DART, Laskey et al. 2017): the arm leaves the ideal path and the labels
+show how to come back to it, which a perfect demonstrator's data never does.
 """
 
 from __future__ import annotations
@@ -244,11 +246,45 @@ def _half(scene, index: int) -> float:
     return (state.top_z - state.bottom_z) / 2
 
 
+class ActionNoise:
+    """Temporally correlated noise on the executed arm-joint targets: an Ornstein–Uhlenbeck process per joint
+    with stationary standard deviation ``scale_deg`` degrees and time constant ``tau_steps`` control steps.
+
+    Independent per-step noise would be smoothed away by the position controllers; a perturbation held for a
+    third of a second moves the arm a few millimetres off the path at 1° (the shoulder is ≈ 25 cm from the
+    gripper), which is the size of error a policy makes. The gripper is never perturbed: the demonstrations
+    must still succeed, and a grasp the labels call closed should be closed.
+    """
+
+    ARM_JOINTS = 5  # of the 6 targets; the sixth is the gripper
+
+    def __init__(self, scale_deg: float, rng: np.random.Generator, tau_steps: float = 10.0):
+        if not scale_deg > 0 or not tau_steps > 0:
+            raise ValueError(f"ActionNoise: scale_deg={scale_deg} and tau_steps={tau_steps} must be > 0")
+        self.scale, self.rng = float(scale_deg), rng
+        self.keep = math.exp(-1.0 / tau_steps)
+        self.state = self.rng.normal(0.0, self.scale, self.ARM_JOINTS)  # stationary from the first step
+
+    def __call__(self, action: np.ndarray) -> np.ndarray:
+        """The target to execute for ``action`` this step (the process advances one step)."""
+        out = np.asarray(action, dtype=np.float32).copy()
+        out[: self.ARM_JOINTS] += self.state.astype(np.float32)
+        fresh = self.rng.normal(0.0, self.scale * math.sqrt(1.0 - self.keep**2), self.ARM_JOINTS)
+        self.state = self.keep * self.state + fresh
+        return out
+
+
 def run_episode(
-    env, demo: ScriptedDemonstrator, seed: int | None = None, config: str | None = None, on_step=None
+    env,
+    demo: ScriptedDemonstrator,
+    seed: int | None = None,
+    config: str | None = None,
+    on_step=None,
+    noise: ActionNoise | None = None,
 ) -> dict:
     """Reset ``env`` (to ``config``), run the demonstrator to its end (or truncation) and return the last
-    ``info`` plus ``steps``. ``on_step(obs, action)`` sees each observation with the action taken in it.
+    ``info`` plus ``steps``. ``on_step(obs, action)`` sees each observation with the demonstrator's action in
+    it; with ``noise``, ``noise(action)`` is what the arm executes.
     """
     obs, info = env.reset(seed=seed, options={"config": config} if config else None)
     demo.reset()
@@ -259,7 +295,7 @@ def run_episode(
             break
         if on_step is not None:
             on_step(obs, action)
-        obs, _, _, truncated, info = env.step(action)
+        obs, _, _, truncated, info = env.step(action if noise is None else noise(action))
         steps += 1
         if truncated:
             break
