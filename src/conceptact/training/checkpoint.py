@@ -55,7 +55,11 @@ def save_checkpoint(
     scheduler,
     training_data: dict | None = None,
     train_time_s: float | None = None,
+    extra_state: dict | None = None,
 ) -> Path:
+    """Save ``policy`` as the checkpoint's loadable policy and the optimiser, scheduler, RNG states and
+    ``extra_state`` (the weight average's bookkeeping and the raw weights) as its training state.
+    """
     root = run_dir / CHECKPOINTS_DIR
     root.mkdir(parents=True, exist_ok=True)
     final = root / f"{step:07d}"
@@ -71,6 +75,7 @@ def save_checkpoint(
                 "scheduler": scheduler.state_dict(),
                 "rng": rng_state(),
                 **({} if train_time_s is None else {"train_time_s": train_time_s}),  # a resumed run's time axis
+                **(extra_state or {}),
             },
             tmp / STATE_FILE,
         )

@@ -43,6 +43,9 @@ class TrainConfig:
     concept_classes: list[str] | None = None
 
     grad_clip_norm: float = 10.0
+    # Exponential moving average of the weights (training/ema.py): checkpoints, evaluations and validation use
+    # the average, the optimiser steps the raw weights. 0: off (runs saved before it existed load as off).
+    ema_decay: float = 0.0
     # None takes the preset's value (TRAIN_PRESETS); the saved config records the resolved one.
     warmup_steps: int | None = None  # linear learning-rate warm-up over this many steps
     lr_schedule: str | None = None  # after warm-up: constant, or cosine decay to 0 at `steps`
@@ -67,6 +70,11 @@ class TrainConfig:
         check_choice("TrainConfig.method", self.method, Method)
         check_choice("TrainConfig.preset", self.preset, Preset)
         self.eval = EvalConfig.from_dict(self.eval, where="TrainConfig.eval")
+        if self.eval.interventions:
+            raise ValueError(
+                f"TrainConfig.eval.interventions={self.eval.interventions}: a run's own evaluations measure the "
+                "policy as trained; intervene afterwards with conceptact eval --intervene"
+            )
         for name, value in TRAIN_PRESETS[self.preset].items():
             if getattr(self, name) is None:
                 setattr(self, name, value)
@@ -94,6 +102,8 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.lr_schedule={self.lr_schedule!r}: expected one of {list(LR_SCHEDULES)}")
         if self.precision not in PRECISIONS:
             raise ValueError(f"TrainConfig.precision={self.precision!r}: expected one of {list(PRECISIONS)}")
+        if not (isinstance(self.ema_decay, (int, float)) and 0.0 <= self.ema_decay < 1.0):
+            raise ValueError(f"TrainConfig.ema_decay={self.ema_decay!r}: expected 0 ≤ decay < 1 (0: no average)")
         if self.warmup_steps < 0:
             raise ValueError(f"TrainConfig.warmup_steps={self.warmup_steps}: must be ≥ 0")
         if self.device not in ("auto", "cpu", "cuda") and not self.device.startswith("cuda:"):

@@ -38,6 +38,7 @@ from conceptact.training.distributed import (
     pick_device,
     shutdown,
 )
+from conceptact.training.ema import EMAWeights
 from conceptact.training.logger import MetricsLogger, read_metrics
 from conceptact.training.sampler import StepBatchSampler
 from conceptact.training.setup import (
@@ -90,9 +91,11 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
     policy = make_policy(policy_config, data.stats).to(device)
     optimizer = make_optimizer(policy, device)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, partial(lr_factor, cfg=cfg))
+    ema = EMAWeights(policy, cfg.ema_decay) if cfg.ema_decay else None  # what checkpoints and evaluations use
+    averaged = ema.applied if ema is not None else lambda _: contextlib.nullcontext()
     start, train_time, pending = 0, 0.0, False
     if resume:
-        start, train_time = _restore(run_dir, policy, optimizer, scheduler)
+        start, train_time = _restore(run_dir, policy, optimizer, scheduler, ema)
         pending = info.is_main and eval_due(cfg, start) and not eval_path(run_dir, start).is_file()
         if start >= cfg.steps and not pending:
             last = [r for r in read_metrics(run_dir) if r["split"] == "train"]
@@ -133,7 +136,7 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
             return False
         before = rng_state()
         try:
-            with stop.interrupting():
+            with stop.interrupting(), averaged(policy):
                 result = evaluate_in_sim(policy, cfg, data)
         except Interrupted:
             set_rng_state(before)  # as the uninterrupted run's at this point, for the rerun after the resume
@@ -146,7 +149,14 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
     def save(done: int) -> Path | None:
         path = None
         if info.is_main:
-            path = save_checkpoint(run_dir, done, policy, optimizer, scheduler, training_data(cfg), train_time)
+            extra = {}
+            if ema is not None:  # copies: the policy's own tensors hold the average while it is saved
+                raw = {k: v.detach().clone() for k, v in policy.state_dict().items()}
+                extra = {"ema": ema.state_dict(), "raw_policy": raw}
+            with averaged(policy):
+                path = save_checkpoint(
+                    run_dir, done, policy, optimizer, scheduler, training_data(cfg), train_time, extra
+                )
             if cfg.keep_checkpoints:
                 prune_checkpoints(run_dir, cfg.keep_checkpoints)
         barrier(info)
@@ -176,6 +186,8 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
                 step_start = time.perf_counter()
                 policy.training_step = step  # steps done before this update: a λ schedule reads it
                 metrics = train_step(model, policy, optimizer, scheduler, next(batches), cfg, device)
+                if ema is not None:
+                    ema.update(policy)
                 metrics = average_metrics(metrics, info)
                 train_time += time.perf_counter() - step_start  # the x-axis of learning curves: no eval, no saving
                 done = step + 1
@@ -188,7 +200,9 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
                     logger.log(done, "train", {**metrics, **lrs, "samples_per_s": rate, "train_time_s": train_time})
                     bar.set_postfix(loss=f"{metrics['loss']:.3f}", samples_s=f"{rate:.1f}")
                 if data.val is not None and (done % cfg.val_every == 0 or done == cfg.steps):
-                    logger.log(done, "val", {**validate(policy, data.val, cfg, device), "train_time_s": train_time})
+                    with averaged(policy):
+                        val = validate(policy, data.val, cfg, device)
+                    logger.log(done, "val", {**val, "train_time_s": train_time})
                 evaluated = not (eval_due(cfg, done) and info.is_main) or evaluate(done)
                 saved = evaluated and (done % cfg.save_every == 0 or done == cfg.steps)
                 if saved:
@@ -319,12 +333,18 @@ def _prepare_run_dir(run_dir: Path, cfg: TrainConfig, policy_config, data) -> No
     _drop_evals_after(run_dir, -1)  # from an attempt killed before its first checkpoint
 
 
-def _restore(run_dir: Path, policy, optimizer, scheduler) -> tuple[int, float]:
+def _restore(run_dir: Path, policy, optimizer, scheduler, ema: EMAWeights | None = None) -> tuple[int, float]:
     path = last_checkpoint(run_dir)
     saved = load_policy(path / POLICY_DIR)
     policy.load_state_dict(saved.state_dict())
     policy.processor = saved.processor
     state = load_training_state(path)
+    if ema is not None:
+        if "ema" not in state:
+            raise ValueError(f"{path}: trained without a weight average; resume it with ema_decay=0 as it was trained")
+        ema.load(saved, state["ema"])  # the saved policy is the average
+    if "raw_policy" in state:
+        policy.load_state_dict(state["raw_policy"])  # what the optimiser was stepping
     optimizer.load_state_dict(state["optimizer"])
     scheduler.load_state_dict(state["scheduler"])
     set_rng_state(state["rng"])
