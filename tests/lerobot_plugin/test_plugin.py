@@ -404,11 +404,12 @@ def test_lerobots_async_envs_build_ours_in_their_own_processes():
 SMALL_VIDEOS = {"render_height": 96, "render_width": 128}  # lerobot-eval renders up to 10 episodes
 
 
-def lerobot_eval(policy_dir: Path, out: Path, episodes: int, steps: int, **env) -> dict:
+def lerobot_eval(policy_dir: Path, out: Path, episodes: int, steps: int, policy_args=(), **env) -> dict:
     """Run lerobot-eval as a user would; its eval_info.json."""
     cmd = [
         str(EVAL),
         f"--policy.path={policy_dir}",
+        *policy_args,
         "--env.type=conceptact",
         *[f"--env.{k}={v}" for k, v in {"task": "sorting", "episode_length": steps, **SMALL_VIDEOS, **env}.items()],
         f"--eval.n_episodes={episodes}",
@@ -438,6 +439,36 @@ def test_lerobot_eval_and_conceptact_eval_score_the_plugins_checkpoint_alike(tra
     assert len(theirs["metrics"]["video_paths"]) == 2 and all(
         Path(p).is_file() for p in theirs["metrics"]["video_paths"]
     )
+
+
+def test_the_plugins_conceptact_takes_interventions_from_its_config_and_lerobot_eval_runs_them(trained, tmp_path):
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+    from conceptact.policies.common.interventions import InterventionError
+
+    out, _ = trained
+    directory = out / "checkpoints" / "last" / "pretrained_model"
+    kind = get_policy_class("conceptact")
+    plain = kind.from_pretrained(directory)
+    config = PreTrainedConfig.from_pretrained(directory)
+    config.interventions = {"target": "B"}
+    forced = kind.from_pretrained(directory, config=config)
+    assert plain.inner.interventions == {} and forced.inner.interventions == {"target": "B"}
+    pre, _ = make_pre_post_processors(plain.config, pretrained_path=str(directory))
+    frame = {"observation.state": torch.zeros(6)}
+    for cam in ("scene", "wrist"):
+        frame[f"observation.images.{cam}"] = torch.rand(3, 96, 128)
+    batch = pre(dict(frame))
+    assert forced.inner.predict_concepts(batch)["target"].tolist() == [[0.0, 1.0]]
+    assert not torch.equal(plain.predict_action_chunk(batch), forced.predict_action_chunk(batch))
+    config.interventions = {"target": "C"}
+    with pytest.raises(InterventionError, match="values: \\['A', 'B'\\] or 'uniform'"):
+        kind.from_pretrained(directory, config=config)
+    info = lerobot_eval(
+        directory, tmp_path / "forced", episodes=1, steps=10, policy_args=['--policy.interventions={"target": "B"}']
+    )
+    assert info["overall"]["n_episodes"] == 1
 
 
 def test_lerobot_eval_scores_lerobots_own_act_trained_on_a_collected_dataset(dataset, tmp_path):

@@ -4,6 +4,11 @@ Prints per-configuration scores and the mean, and writes ``eval.json`` (default 
 artifact, replaced atomically on every run): the aggregates, the settings used, and per episode the
 configuration, seed, score, steps, grasp/success and the policy's final concept predictions. The policy
 never receives concepts. ``--video DIR`` writes one mp4 per episode (both cameras, score, concepts).
+
+``--intervene CLASS=VALUE`` (repeatable; VALUE may be ``uniform``, and ``all=uniform`` ablates every class)
+forces ConceptACT's concept attention for every rollout and records per episode whether the outcome followed
+(``policies/common/interventions.py``, ``evaluation/interventions.py``); its results go to
+``DIR/eval_CLASS=VALUE.json`` by default, so the policy's own ``eval.json`` stays as it was.
 """
 
 from __future__ import annotations
@@ -80,6 +85,14 @@ def register(subparsers) -> None:
         metavar=("H", "W"),
         help="camera render size (default: the policy's image_size, so nothing is resized)",
     )
+    p.add_argument(
+        "--intervene",
+        action="append",
+        default=None,
+        metavar="CLASS=VALUE",
+        help="force a concept of a ConceptACT policy at every query (repeatable): target=B, color=red, "
+        "CLASS=uniform (ablate the class) or all=uniform; eval.json records whether each episode followed",
+    )
     p.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (CUDA when available)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -87,9 +100,12 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from conceptact.evaluation import EvalConfig, evaluate_policy
+    from conceptact.evaluation.rollout import check_can_intervene
     from conceptact.policies import load_policy
+    from conceptact.policies.common.interventions import parse_interventions
     from conceptact.training.checkpoint import resolve_policy_dir
 
+    interventions = parse_interventions(args.intervene)
     args.checkpoint = resolve_policy_dir(args.checkpoint)
     config = EvalConfig(  # validates every value (episodes ≥ 1, …) with the flag's field named
         task=args.task,
@@ -104,12 +120,14 @@ def run(args) -> int:
         max_steps=args.max_steps,
         image_size=args.image_size,
         video_dir=args.video,
+        interventions=interventions,
     )
     policy = load_policy(args.checkpoint, map_location=_device(args.device))
+    check_can_intervene(policy, interventions)  # a method without a concept pathway, a value not in the schema
     result = evaluate_policy(policy, config, progress=not args.no_progress and not args.json)
     report = result.to_dict()
     report["settings"]["checkpoint"] = str(args.checkpoint)
-    out = args.out or args.checkpoint / "eval.json"
+    out = args.out or args.checkpoint / default_name(interventions)
     text = json.dumps(report, indent=2)
     from conceptact.atomic import atomic_write_bytes
 
@@ -124,6 +142,11 @@ def run(args) -> int:
     print(result.format_table())
     print(f"wrote {out}" + (f" and {result.n_episodes} videos in {args.video}" if args.video else ""))
     return 0
+
+
+def default_name(interventions: dict[str, str]) -> str:
+    """``eval.json``, or ``eval_target=B_color=red.json`` for an intervened evaluation."""
+    return "eval" + "".join(f"_{k}={v}" for k, v in interventions.items()) + ".json"
 
 
 def _rule(checkpoint: Path, task: str, asked: str | None) -> str | None:

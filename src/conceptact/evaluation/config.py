@@ -32,6 +32,10 @@ class EvalConfig:
     # Episodes stepped in lockstep, one batched policy call per control step (evaluation/episode.py). 1: one
     # episode at a time, bit for bit as before; more agrees to float32 rounding, so in distribution only.
     batch: int = 1
+    # Concept interventions {class: value | "uniform"}, {"all": "uniform"} (policies/common/interventions.py):
+    # ConceptACT's concept attention is forced for every rollout; eval.json then says per episode whether the
+    # outcome followed. None or {}: the policy as it is. Not for training runs' own evaluations.
+    interventions: dict[str, str] | None = None
 
     def __post_init__(self) -> None:
         check_choice("EvalConfig.task", self.task, TaskName, optional=True)
@@ -58,6 +62,16 @@ class EvalConfig:
             self.image_size = (int(self.image_size[0]), int(self.image_size[1]))
         if self.video_dir is not None:
             self.video_dir = str(self.video_dir)
+        if self.interventions is not None:
+            items = self.interventions
+            strings = isinstance(items, dict) and all(
+                isinstance(k, str) and isinstance(v, str) for k, v in items.items()
+            )
+            if not strings:
+                raise ValueError(
+                    f"EvalConfig.interventions={items!r}: expected {{class: value}} strings, e.g. {{'target': 'B'}}"
+                )
+            self.interventions = dict(items) or None
 
     def replace(self, **changes: Any) -> EvalConfig:
         return dataclasses.replace(self, **changes)

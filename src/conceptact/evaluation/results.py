@@ -74,6 +74,8 @@ class EpisodeResult:
     object_type: str | None = None
     held_out: bool = False  # the configuration belongs to the held-out split
     outcome: dict[str, Any] = field(default_factory=dict)  # the task's account of the final state
+    # Under an intervention: did the outcome follow it (evaluation/interventions.py)? None: nothing to follow.
+    followed: bool | None = None
 
     @property
     def normalized_score(self) -> float:
@@ -122,6 +124,16 @@ class EvalResult:
     @property
     def grasp_rate(self) -> float:
         return _mean([float(e.grasped) for e in self.episodes])
+
+    @property
+    def interventions(self) -> dict[str, str]:
+        return dict(self.settings.get("interventions") or {})
+
+    @property
+    def followed_rate(self) -> float | None:
+        """Share of episodes whose outcome followed the intervention; None without one to follow."""
+        judged = [float(e.followed) for e in self.episodes if e.followed is not None]
+        return _mean(judged) if judged else None
 
     @property
     def median_closing_error_mm(self) -> float | None:
@@ -230,11 +242,20 @@ class EvalResult:
         """``eval.json``: headline numbers, per-configuration means, settings, then every episode."""
         headline = self.summary()
         headline["n_episodes"] = headline.pop("episodes")
+        intervened = {}
+        if self.interventions:  # the score above stays the task's own rule's; the read-out is the forced one
+            intervened = {
+                "interventions": self.interventions,
+                "followed_rate": self.followed_rate,
+                "concept_read_out": "intervened: the concept accuracies and first-query readings are the forced "
+                "attention, not what the policy read",
+            }
         return {
             "task": self.task,
             "rule": self.settings.get("rule"),
             "split": self.split,
             **headline,
+            **intervened,
             "per_config": self.per_config(),
             "per_object": self.per_object(),
             "position_rates": self.position_rates(),
@@ -263,6 +284,14 @@ class EvalResult:
             f"{self.success_rate:>7.0%}"
         )
         lines.append(f"grasp rate {self.grasp_rate:.0%}, normalised score {self.mean_normalized_score:.3f}")
+        if self.interventions:
+            forced = ", ".join(f"{k}={v}" for k, v in self.interventions.items())
+            rate = self.followed_rate
+            lines.append(
+                f"interventions {forced}: followed in {'-' if rate is None else f'{rate:.0%}'} of episodes "
+                "(scores above are under the task's own rule)"
+            )
+            lines.append("the first-query read-out below is the intervened one, not what the policy read")
         acc = self.concept_accuracy()
         if acc:
             lines.append("concept accuracy at the first query: " + ", ".join(f"{k} {v:.0%}" for k, v in acc.items()))

@@ -21,6 +21,7 @@ import numpy as np
 from conceptact.constants import OBS_STATE
 from conceptact.evaluation.config import EvalConfig
 from conceptact.evaluation.episode import EpisodeRun, run_lockstep
+from conceptact.evaluation.interventions import followed
 from conceptact.evaluation.results import EpisodeResult, EvalResult
 from conceptact.sim.tasks import Configuration, Task, get_task
 
@@ -32,6 +33,7 @@ def evaluate_policy(policy, config: EvalConfig, progress: bool = True) -> EvalRe
     """
     if config.task is None:
         raise ValueError("EvalConfig.task is unset: name the task to evaluate in (sorting or ordering)")
+    check_can_intervene(policy, config.interventions)
     task = get_task(config.task, config.rule)
     split = None if config.split == "all" else config.split
     chosen = _configurations(task, split, config.configs)
@@ -59,11 +61,12 @@ def evaluate_policy(policy, config: EvalConfig, progress: bool = True) -> EvalRe
         "configs": [c.id for c in chosen],
         "video_dir": video_dir,
         "batch": len(envs),
+        **({"interventions": dict(config.interventions)} if config.interventions else {}),
     }
     start = time.perf_counter()
     results: list[EpisodeResult] = []
     try:
-        with _execution(policy, config.n_action_steps, config.temporal_ensemble):
+        with _execution(policy, config.n_action_steps, config.temporal_ensemble), _intervened(policy, config):
             settings.update(_execution_settings(policy))
             bar = _progress(n, progress, f"eval {task.name}")
             for first in range(0, n, len(envs)):  # waves of up to `batch` episodes stepped in lockstep
@@ -79,6 +82,10 @@ def evaluate_policy(policy, config: EvalConfig, progress: bool = True) -> EvalRe
                         bar.update(1)
                         bar.set_postfix(score=f"{np.mean([r.score for r in results]):.2f}")
             results.sort(key=lambda r: r.episode)
+            if config.interventions:
+                by_id = {c.id: c for c in chosen}
+                for r in results:
+                    r.followed = followed(task.name, task.rule, by_id[r.config_id], r.outcome, config.interventions)
             if bar is not None:
                 bar.close()
     finally:
@@ -164,6 +171,31 @@ def _execution(policy, n_action_steps: int | None, temporal_ensemble: float | No
         policy.config = original
         policy.train(was_training)
         policy.reset()
+
+
+def check_can_intervene(policy, interventions) -> None:
+    """Fail before any rollout when ``interventions`` do not fit the policy (InterventionError names why)."""
+    if not interventions:
+        return
+    from conceptact.policies.common.interventions import InterventionError, check_interventions
+
+    if not hasattr(policy, "intervene"):
+        raise InterventionError(f"{type(policy).__name__} takes no concept interventions")
+    config = policy.config
+    check_interventions(getattr(config, "schema", None), interventions, getattr(policy, "name", "?"))
+
+
+@contextmanager
+def _intervened(policy, config: EvalConfig):
+    """The config's interventions for the rollouts, and the policy as it was afterwards."""
+    if not config.interventions:
+        yield
+        return
+    policy.intervene(config.interventions)
+    try:
+        yield
+    finally:
+        policy.intervene({})
 
 
 def _execution_settings(policy) -> dict:

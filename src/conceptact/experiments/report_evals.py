@@ -65,6 +65,12 @@ def final_evals(sweep_dir: Path, rows: list[dict]) -> list[CellEval]:
         except (json.JSONDecodeError, UnicodeDecodeError, ValueError) as err:
             out.append(CellEval(cell, task, method, policy, path, None, f"{path} unreadable ({err})"))
             continue
+        if result.get("interventions"):  # `conceptact eval --intervene --out` over a cell's own file
+            forced = ", ".join(f"{k}={v}" for k, v in result["interventions"].items())
+            out.append(
+                CellEval(cell, task, method, policy, path, None, f"{path} is an intervened evaluation ({forced})")
+            )
+            continue
         out.append(CellEval(cell, task, method, policy, path, result))
     return out
 

@@ -39,6 +39,9 @@ class _ConceptACTFamilyConfig(PreTrainedConfig):
     overrides: dict[str, Any] = field(default_factory=dict)
     concept_template: str = ""  # "" = the authors' format (AUTHORS_TEMPLATES["sorting"])
     concept_schema: dict[str, list[str]] = field(default_factory=dict)  # {class: values}, from the dataset
+    # Concept interventions at inference, {class: value | "uniform"} (conceptact eval --intervene's): on
+    # lerobot-eval / lerobot-record, --policy.interventions='{"target": "B"}'. ConceptACT only; {}: none.
+    interventions: dict[str, str] = field(default_factory=dict)
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
             "VISUAL": NormalizationMode.IDENTITY,  # ImageNet normalisation happens inside the policy

@@ -44,6 +44,7 @@ class _ConceptACTFamily:
                 "(lerobot-train does), or load a trained one with from_pretrained"
             )
         self.inner = make_policy(config.conceptact_config(), stats=None)  # identity stats: see module docstring
+        self.inner.intervene(config.interventions)  # InterventionError for a method without a concept pathway
 
     def get_optim_params(self) -> list[dict]:
         return self.inner.get_optim_params()

@@ -55,6 +55,7 @@ class ACTPolicy(nn.Module):
         self.config = config
         self.processor = ACTProcessor(config, stats)
         self.model = self._build_model()
+        self.interventions: dict[str, str] = {}  # concepts forced at inference (intervene)
         self.reset()
 
     def _build_model(self) -> ACT:
@@ -101,6 +102,16 @@ class ACTPolicy(nn.Module):
         ]
 
     # --- inference ---------------------------------------------------------------------------------------
+    def intervene(self, interventions: Mapping[str, str] | None) -> None:
+        """Force concepts at inference (``policies/common/interventions.py``); {} or None clears them. Only
+        ConceptACT-Transformer has a concept pathway into its actions: any other method raises
+        ``InterventionError`` for a non-empty request.
+        """
+        from conceptact.policies.common.interventions import check_interventions
+
+        check_interventions(getattr(self.config, "schema", None), interventions or {}, self.name)
+        self.interventions = {}
+
     def reset(self) -> None:
         """Forget queued actions and ensembling history (call between episodes)."""
         self._action_queue: deque[Tensor] = deque()

@@ -6,12 +6,14 @@ Everything else is ACT; diff this file against ``act/modeling_act.py`` to see th
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import torch
 from torch import Tensor, nn
 
 from conceptact.policies.act.modeling_act import ACT, ACTOutput
 from conceptact.policies.common.concept_policy import ConceptPolicy
+from conceptact.policies.common.interventions import check_interventions, forced_attention
 from conceptact.policies.common.transformer import Encoder, EncoderLayer
 from conceptact.policies.conceptact.configuration_conceptact import ConceptACTConfig
 
@@ -32,6 +34,18 @@ class ConceptACTPolicy(ConceptPolicy):
 
     def _probabilities(self, out: ACTOutput) -> dict[str, Tensor]:
         return dict(zip(self.config.schema.names, out.concepts["probs"]))
+
+    def intervene(self, interventions: Mapping[str, str] | None) -> None:
+        """Replace the named classes' attention α^(j) by the given value's one-hot (or the uniform row) at every
+        token of every query until cleared with {} (what ``EvalConfig.interventions`` does around its rollouts).
+        The pooled attention, and so ``predict_concepts`` and the first-query read-out, shows the forced rows.
+        """
+        interventions = dict(interventions or {})
+        check_interventions(self.config.schema, interventions, self.name)
+        rows = forced_attention(self.config.schema, interventions)
+        for cls, row in zip(self.model.concept_layer.classes, rows):
+            cls.forced = None if row is None else row.to(self.device)
+        self.interventions = interventions
 
     def get_optim_params(self) -> list[dict]:
         """ACT's groups; with ``lr_concept`` set, the concept attention in a third group at that rate."""
@@ -117,10 +131,16 @@ class ClassConceptAttention(nn.Module):
         self.v = nn.Linear(dim, dim)
         self.out = nn.Linear(dim, dim)
         self.scale = 1.0 / math.sqrt(dim)
+        # An intervention (C,): the attention every token gets instead of its own (None: its own). Not a
+        # parameter or buffer, so checkpoints never carry one.
+        self.forced: Tensor | None = None
 
     def forward(self, x: Tensor) -> tuple[Tensor, Tensor]:
-        q = self.q(x)  # (B, S, D)
-        k = self.k(self.embeddings)  # (C, D)
         v = self.v(self.embeddings)  # (C, D)
-        attn = torch.softmax(q @ k.T * self.scale, dim=-1)  # (B, S, C)
+        if self.forced is None:
+            q = self.q(x)  # (B, S, D)
+            k = self.k(self.embeddings)  # (C, D)
+            attn = torch.softmax(q @ k.T * self.scale, dim=-1)  # (B, S, C)
+        else:
+            attn = self.forced.to(x).expand(*x.shape[:-1], -1)  # (B, S, C), on x's device and dtype
         return self.out(attn @ v), attn  # (B, S, D), (B, S, C)
