@@ -1,0 +1,257 @@
+"""Do ConceptACT's concepts cause its actions? Interventions on trained checkpoints (docs/interventions.md).
+
+    .venv/bin/python benchmarks/bench_interventions.py --checkpoint cpu-s0=outputs/draws/cpu/runs/s0_conceptact \
+        --dataset outputs/demo_data --task sorting --split train [--episodes 20] [--out outputs/interventions]
+    .venv/bin/python benchmarks/bench_interventions.py --table outputs/interventions   # markdown + followed.png
+
+Per checkpoint (``LABEL=RUN_DIR``; a non-ConceptACT one is recorded as refusing, the contrast):
+
+- **sensitivity** on fixed observations (frames at 0, 25, 50 and 75 % of ten training episodes of
+  ``--dataset``): per class, the largest change of any action-chunk entry when the class is forced to any of
+  its values or to uniform, in the action's units (degrees; the gripper 0–100) and as a share of that joint's
+  range over the unforced chunks;
+- **rollouts** through ``evaluate_policy`` (what ``conceptact eval --intervene`` runs) on ``--split``: the
+  policy as it is, the directed class (sorting ``target``, ordering ``ordering``) set to each of its values,
+  each class ablated (``uniform``) and ``all=uniform``. Each records the score under the task's own rule,
+  success, grasp and the followed rate; the unforced run also gets, per directed value, the share of its
+  episodes that would count as following it anyway (the baseline the followed rates are read against).
+
+One JSON line per (label, split, intervention) in ``OUT/rollouts.jsonl`` and per label in
+``OUT/sensitivity.jsonl``; a rerun skips what is there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+DIRECTED = {"sorting": "target", "ordering": "ordering"}
+
+
+def parse() -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--checkpoint", action="append", default=[], metavar="LABEL=RUN_DIR")
+    p.add_argument("--dataset", type=Path, help="training data, for the fixed observations of the sensitivity")
+    p.add_argument("--task", choices=sorted(DIRECTED), default="sorting")
+    p.add_argument("--split", choices=("train", "eval"), default="train")
+    p.add_argument("--episodes", type=int, default=20)
+    p.add_argument("--batch", type=int, default=4, help="episodes stepped in lockstep")
+    p.add_argument("--max-steps", type=int, default=None, help="shorter episodes (smoke runs)")
+    p.add_argument("--out", type=Path, default=Path("outputs/interventions"))
+    p.add_argument("--table", type=Path, default=None, metavar="OUT")
+    return p.parse_args()
+
+
+def fixed_observations(dataset: Path, episodes: int = 10) -> dict:
+    """Frames at 0, 25, 50 and 75 % of ``episodes`` episodes spread over the dataset, batched as the env's."""
+    import numpy as np
+
+    from conceptact.constants import OBS_STATE
+    from conceptact.data import LeRobotDataset
+
+    ds = LeRobotDataset(dataset)
+    picks = np.linspace(0, ds.num_episodes - 1, episodes).round().astype(int)
+    cams = [k for k in ds.features if k.startswith("observation.images.")]
+    out: dict[str, list] = {OBS_STATE: [], **{k: [] for k in cams}}
+    for ep in picks:
+        states = ds.episode(int(ep))[OBS_STATE]
+        frames = {k: ds.frames(int(ep), k) for k in cams}
+        for frac in (0.0, 0.25, 0.5, 0.75):
+            t = int(frac * (len(states) - 1))
+            out[OBS_STATE].append(states[t])
+            for k in cams:
+                out[k].append(frames[k][t])
+    return {k: np.stack(v) for k, v in out.items()}
+
+
+def sensitivity(policy, obs: dict) -> dict:
+    """Per class: the largest chunk change when forced (any value or uniform), absolute and per joint range."""
+    from conceptact.policies.common.interventions import UNIFORM
+
+    policy.intervene({})
+    free = policy.predict_chunk(obs)  # (N, T, A)
+    joint_range = (free.amax(dim=(0, 1)) - free.amin(dim=(0, 1))).clamp_min(1e-6)  # (A,)
+    out = {}
+    for cls in policy.config.schema.classes:
+        worst, worst_rel, by_value = 0.0, 0.0, {}
+        for value in (*cls.values, UNIFORM):
+            policy.intervene({cls.name: value})
+            delta = (policy.predict_chunk(obs) - free).abs()  # (N, T, A)
+            per_joint = delta.amax(dim=(0, 1))
+            by_value[value] = round(float(per_joint.max()), 4)
+            worst = max(worst, float(per_joint.max()))
+            worst_rel = max(worst_rel, float((per_joint / joint_range).max()))
+        out[cls.name] = {"max_abs": round(worst, 4), "max_rel_range": round(worst_rel, 5), "by_value": by_value}
+    policy.intervene({})
+    return out
+
+
+def rollouts(policy, args, label: str, done: set) -> list[dict]:
+    from conceptact.evaluation import EvalConfig, evaluate_policy
+    from conceptact.evaluation.interventions import followed
+    from conceptact.sim import get_task
+    from conceptact.training.checkpoint import read_training_data
+
+    rule = (read_training_data(args.policy_dir) or {}).get("rule")
+    task = get_task(args.task, rule)
+    schema = policy.config.schema
+    directed = DIRECTED[args.task]
+    values = list(schema.classes[schema.names.index(directed)].values)
+    plans = [{}] + [{directed: v} for v in values] + [{c: "uniform"} for c in schema.names] + [{"all": "uniform"}]
+    base = EvalConfig(task=args.task, rule=task.rule, split=args.split, episodes=args.episodes, seed=3000)
+    base = base.replace(batch=args.batch, max_steps=args.max_steps)
+    if args.split == "train":
+        base = base.replace(configs=tuple(c.id for c in task.spread_configurations("train", args.episodes)))
+    configs = {c.id: c for c in task.configurations}
+    records = []
+    for plan in plans:
+        key = (label, args.split, json.dumps(plan, sort_keys=True))
+        if key in done:
+            continue
+        result = evaluate_policy(policy, base.replace(interventions=plan or None), progress=False)
+        record = {
+            "label": label,
+            "split": args.split,
+            "task": args.task,
+            "interventions": plan,
+            **{k: result.summary()[k] for k in ("mean_score", "max_score", "success_rate", "grasp_rate", "episodes")},
+            "followed_rate": result.followed_rate,
+            "outcomes": [e.outcome for e in result.episodes],
+        }
+        if not plan:  # how often the policy left alone lands where each directed value would send it
+            record["would_follow"] = {
+                f"{directed}={v}": sum(
+                    bool(followed(args.task, task.rule, configs[e.config_id], e.outcome, {directed: v}))
+                    for e in result.episodes
+                )
+                / len(result.episodes)
+                for v in values
+            }
+        records.append(record)
+        forced = ", ".join(f"{k}={v}" for k, v in plan.items()) or "none"
+        rate = "-" if result.followed_rate is None else f"{result.followed_rate:.0%}"
+        print(
+            f"[{label} {args.split}] {forced}: followed {rate}, success {result.success_rate:.0%}, "
+            f"grasp {result.grasp_rate:.0%}, score {result.mean_score:.2f}",
+            flush=True,
+        )
+        _append(args.out / "rollouts.jsonl", record)
+    return records
+
+
+def _append(path: Path, record: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("a") as f:
+        f.write(json.dumps(record) + "\n")
+
+
+def _read(path: Path) -> list[dict]:
+    return [json.loads(line) for line in path.read_text().splitlines()] if path.is_file() else []
+
+
+def main() -> int:
+    args = parse()
+    if args.table is not None:
+        print(table(args.table))
+        return 0
+    from conceptact.policies import load_policy
+    from conceptact.policies.common.interventions import InterventionError
+    from conceptact.training.checkpoint import resolve_policy_dir
+
+    done = {
+        (r["label"], r["split"], json.dumps(r["interventions"], sort_keys=True))
+        for r in _read(args.out / "rollouts.jsonl")
+    }
+    measured = {r["label"] for r in _read(args.out / "sensitivity.jsonl")}
+    obs = fixed_observations(args.dataset) if args.dataset else None
+    for item in args.checkpoint:
+        label, _, run = item.partition("=")
+        args.policy_dir = resolve_policy_dir(Path(run))
+        policy = load_policy(args.policy_dir).eval()
+        try:
+            policy.intervene({DIRECTED[args.task]: "uniform"})
+            policy.intervene({})
+        except InterventionError as err:
+            if label not in measured:
+                _append(args.out / "sensitivity.jsonl", {"label": label, "method": policy.name, "refused": str(err)})
+            print(f"[{label}] {err}")
+            continue
+        if obs is not None and label not in measured:
+            _append(args.out / "sensitivity.jsonl", {"label": label, "method": policy.name, **sensitivity(policy, obs)})
+        rollouts(policy, args, label, done)
+    return 0
+
+
+def table(out: Path) -> str:
+    """Markdown tables (sensitivity; rollouts per label × split) and ``OUT/followed.png``."""
+    lines = [
+        "| checkpoint | class | largest chunk change (units) | share of the joint's range |",
+        "| --- | --- | ---: | ---: |",
+    ]
+    for r in _read(out / "sensitivity.jsonl"):
+        if "refused" in r:
+            lines.append(f"| {r['label']} ({r['method']}) | - | refuses: no concept pathway | |")
+            continue
+        for cls, s in r.items():
+            if isinstance(s, dict):
+                lines.append(f"| {r['label']} | {cls} | {s['max_abs']:.4f} | {s['max_rel_range']:.2%} |")
+    lines += [
+        "",
+        "| checkpoint | split | intervention | followed | baseline would-follow | success | grasp | score |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    records = _read(out / "rollouts.jsonl")
+    baselines = {(r["label"], r["split"]): r for r in records if not r["interventions"]}
+    for r in records:
+        forced = ", ".join(f"{k}={v}" for k, v in r["interventions"].items()) or "none"
+        base = baselines.get((r["label"], r["split"]), {}).get("would_follow", {})
+        would = base.get(forced)
+        rate = r["followed_rate"]
+        lines.append(
+            f"| {r['label']} | {r['split']} | {forced} | {'-' if rate is None else f'{rate:.0%}'} "
+            f"| {'-' if would is None else f'{would:.0%}'} | {r['success_rate']:.0%} | {r['grasp_rate']:.0%} "
+            f"| {r['mean_score']:.2f} / {r['max_score']} |"
+        )
+    if records:
+        plot(records, baselines, out / "followed.png")
+    return "\n".join(lines)
+
+
+def plot(records: list[dict], baselines: dict, path: Path) -> None:
+    """Followed rate per directed intervention against the unforced policy's would-follow rate."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [r for r in records if r["followed_rate"] is not None]
+    if not rows:
+        return
+    names = [
+        f"{r['label']} {r['split']}\n" + ", ".join(f"{k}={v}" for k, v in r["interventions"].items()) for r in rows
+    ]
+    forced = [r["followed_rate"] for r in rows]
+    would = [
+        baselines.get((r["label"], r["split"]), {})
+        .get("would_follow", {})
+        .get(", ".join(f"{k}={v}" for k, v in r["interventions"].items()), 0.0)
+        for r in rows
+    ]
+    fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(rows)), 4))
+    xs = range(len(rows))
+    ax.bar([x - 0.2 for x in xs], would, 0.4, label="left alone (would have followed)", color="#bbbbbb")
+    ax.bar([x + 0.2 for x in xs], forced, 0.4, label="intervened (followed)", color="#3b75af")
+    ax.set_xticks(list(xs), names, fontsize=7)
+    ax.set_ylim(0, 1)
+    ax.set_ylabel("share of episodes")
+    ax.set_title("Does the outcome follow the forced concept?")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
