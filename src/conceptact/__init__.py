@@ -6,4 +6,4 @@ from conceptact.threads import configure as _configure_threads
 # get passive waiting and their share of the cores (conceptact/threads.py has the measurements).
 _configure_threads()
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"  # as pyproject.toml and CHANGELOG.md (tests/test_cli_front.py)

@@ -32,3 +32,73 @@ def check_fields(where: str, data: Any, cls: type, what: str = "field") -> None:
     unknown = sorted(set(data) - known)
     if unknown:
         raise ValueError(f"{where}: unknown {what}(s) {unknown}; known: {sorted(known)}")
+
+
+def check_overrides(where: str, overrides: dict[str, Any], cls: type, what: str = "field") -> None:
+    """Raise ``ValueError`` in one line for the first override that names no field of dataclass ``cls`` (with
+    the closest field names) or whose value does not fit the field's annotated type (``where.FIELD=VALUE``).
+    """
+    import difflib
+    import typing
+
+    hints = typing.get_type_hints(cls)
+    known = [f.name for f in dataclasses.fields(cls)]
+    for name, value in overrides.items():
+        if name not in known:
+            close = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
+            hint = f"; did you mean {' or '.join(close)}?" if close else f"; {what}s: {', '.join(sorted(known))}"
+            raise ValueError(f"{where}.{name}: no such {what} of {cls.__name__}{hint}")
+        expected = hints.get(name, Any)
+        if not _fits(value, expected):
+            raise ValueError(f"{where}.{name}={value!r}: expected {_describe(expected)}")
+
+
+def _fits(value: Any, hint: Any) -> bool:
+    """Whether ``value`` (as JSON or a CLI parses it) fits the annotation ``hint``; unknown kinds pass."""
+    import types
+    import typing
+
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if hint is Any or isinstance(hint, typing.TypeVar):
+        return True
+    if origin in (typing.Union, types.UnionType):
+        return any(_fits(value, a) for a in args)
+    if origin is Literal:
+        return value in args
+    if hint is type(None):
+        return value is None
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if hint is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if hint is str:
+        return isinstance(value, str)
+    if origin in (tuple, list) or hint in (tuple, list):
+        if not isinstance(value, (list, tuple)):
+            return False
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            return len(value) == len(args) and all(_fits(v, a) for v, a in zip(value, args))
+        return not args or all(_fits(v, args[0]) for v in value)
+    if origin is dict or hint is dict:
+        return isinstance(value, dict)
+    return True
+
+
+def _describe(hint: Any) -> str:
+    import types
+    import typing
+
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_describe(a) for a in args)
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in args)
+    names = {bool: "true or false", int: "a whole number", float: "a number", str: "a string", type(None): "null"}
+    if hint in names:
+        return names[hint]
+    if origin in (tuple, list):
+        inner = ", ".join(_describe(a) for a in args if a is not Ellipsis)
+        return f"a list ({inner})" if inner else "a list"
+    return getattr(hint, "__name__", str(hint))

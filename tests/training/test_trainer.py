@@ -117,7 +117,9 @@ def test_overrides():
     )
     assert cfg.policy == {"chunk_size": 5, "pretrained_backbone": False, "cameras": ["scene"]}
     assert cfg.batch_size == 16 and cfg.seed == 4
-    with pytest.raises(ValueError, match="unknown field 'bach_size'"):
+    with pytest.raises(
+        ValueError, match="--train.bach_size: no such training field of TrainConfig; did you mean batch_size"
+    ):
         apply_overrides(TrainConfig(), ["--bach_size=16"])
     with pytest.raises(ValueError, match="steps=0"):
         apply_overrides(TrainConfig(), ["--steps=0"])

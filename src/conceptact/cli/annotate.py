@@ -20,20 +20,13 @@ import argparse
 import sys
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from conceptact.cli.main import CLIError
-from conceptact.data.annotate import (
-    assignments_from_template,
-    canonicalise_case,
-    parse_schema,
-    prompt_episodes,
-    read_assignments,
-    template_fields,
-)
-from conceptact.data.concepts_io import ConceptAnnotations, schema_from_values
-from conceptact.data.format import CONCEPTS_PATH
-from conceptact.data.reader import LeRobotDataset
-from conceptact.data.video import decode_window, write_png
+
+if TYPE_CHECKING:  # loaded where used, so that `annotate --help` never imports numpy or pyarrow
+    from conceptact.data.concepts_io import ConceptAnnotations
+    from conceptact.data.reader import LeRobotDataset
 
 
 def register(subparsers) -> None:
@@ -88,6 +81,9 @@ def _port(text: str) -> int:
 
 
 def _initial(ds: LeRobotDataset, args) -> ConceptAnnotations | None:
+    from conceptact.data.annotate import parse_schema
+    from conceptact.data.concepts_io import ConceptAnnotations
+
     existing = ds.concepts
     schema = parse_schema(args.schema, args.classes, base=existing.schema if existing else None)
     if schema is not None and existing is not None:
@@ -98,6 +94,8 @@ def _initial(ds: LeRobotDataset, args) -> ConceptAnnotations | None:
 
 
 def _proposals(ds: LeRobotDataset, args, ann: ConceptAnnotations | None) -> dict[int, dict[str, str]]:
+    from conceptact.data.annotate import assignments_from_template, read_assignments, template_fields
+
     if args.file is not None:
         return read_assignments(args.file)
     fields = template_fields(args.template)
@@ -106,16 +104,32 @@ def _proposals(ds: LeRobotDataset, args, ann: ConceptAnnotations | None) -> dict
         if unknown:
             raise CLIError(f"template placeholder(s) {unknown} are not concept classes {ann.schema.names}")
     found, unmatched = assignments_from_template(ds.episode_tasks, args.template)
+    if unmatched and not found:
+        raise CLIError(
+            f"the template matches no episode's task. A template must match the whole task string, not its start; "
+            f"the nearest task is {nearest_task(args.template, ds.episode_tasks)!r}"
+        )
     if unmatched and not args.skip_unmatched:
         shown = ", ".join(f"{e}: {ds.episode_tasks[e]!r}" for e in unmatched[:3])
         raise CLIError(
-            f"{len(unmatched)} episode task(s) do not match the template ({shown}"
-            f"{' ...' if len(unmatched) > 3 else ''}); use --skip-unmatched to leave them"
+            f"{len(unmatched)} episode task(s) do not match the template, which must match the whole task string "
+            f"({shown}{' ...' if len(unmatched) > 3 else ''}); use --skip-unmatched to leave them unannotated"
         )
     return found
 
 
+def nearest_task(template: str, tasks: list[str]) -> str:
+    """The task string most like ``template`` with its placeholders taken out (what a user meant to match)."""
+    import difflib
+    import re
+
+    bare = re.sub(r"\{[^}]*\}", "", template)
+    return max(dict.fromkeys(tasks), key=lambda t: difflib.SequenceMatcher(None, bare, t).ratio())
+
+
 def _first_frames(ds: LeRobotDataset, out_dir: Path):
+    from conceptact.data.video import decode_window, write_png
+
     def paths(ep: int) -> list[Path]:
         result = []
         for key in ds.camera_keys:
@@ -131,6 +145,8 @@ def _save_episode(ds: LeRobotDataset, schema):
     """Save one answered episode into the file as it is *now*: picks made meanwhile elsewhere (the web
     page, another import) are kept, not overwritten by this prompt's copy read at its start.
     """
+    from conceptact.data.concepts_io import ConceptAnnotations
+    from conceptact.data.format import CONCEPTS_PATH
 
     def save(ep: int, values: dict[str, str]) -> None:
         fresh = ConceptAnnotations.load(ds.root, num_episodes=ds.num_episodes)
@@ -153,6 +169,8 @@ def _read_line() -> str | None:
 def _serve(ds: LeRobotDataset, args, ann: ConceptAnnotations | None) -> int:
     from conceptact.annotator.app import bind, make_server, new_token, url_of
     from conceptact.annotator.store import AnnotationStore
+    from conceptact.data.annotate import assignments_from_template, template_fields
+    from conceptact.data.concepts_io import ConceptAnnotations, schema_from_values
 
     if args.template:
         fields = template_fields(args.template)
@@ -213,6 +231,11 @@ def _serve(ds: LeRobotDataset, args, ann: ConceptAnnotations | None) -> int:
 
 
 def run(args) -> int:
+    from conceptact.data.annotate import canonicalise_case, prompt_episodes, template_fields
+    from conceptact.data.concepts_io import ConceptAnnotations, schema_from_values
+    from conceptact.data.format import CONCEPTS_PATH
+    from conceptact.data.reader import LeRobotDataset
+
     if args.web and (args.file is not None or args.interactive):
         raise CLIError("--web cannot be combined with --file or --interactive")
     if not (args.web or args.file is not None or args.template or args.interactive):

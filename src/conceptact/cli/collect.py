@@ -7,22 +7,24 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from conceptact.sim.tasks import SPLITS, task_names
+from conceptact.cli.choices import SPLITS, TASKS
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "collect", help="record scripted demonstrations as a LeRobot dataset", description=__doc__.splitlines()[0]
     )
-    p.add_argument("--task", choices=task_names(), required=True)
-    p.add_argument("--split", choices=(*SPLITS, "all"), default="train")
-    p.add_argument("--episodes-per-config", type=int, default=1, metavar="N")
+    p.add_argument("--task", choices=TASKS, required=True, help="the simulated task")
+    p.add_argument(
+        "--split", choices=(*SPLITS, "all"), default="train", help="configurations to record (eval: the held-out)"
+    )
+    p.add_argument("--episodes-per-config", type=int, default=1, metavar="N", help="demonstrations per configuration")
     p.add_argument("--out", type=Path, required=True, help="dataset directory to create")
     p.add_argument("--rule", default=None, help="sorting rule variant: prose (default) or formula")
     p.add_argument("--configs", nargs="+", default=None, metavar="ID", help="only these configurations")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--image-size", type=int, nargs=2, default=(96, 128), metavar=("H", "W"))
-    p.add_argument("--video-codec", choices=("av1", "h264"), default="av1")
+    p.add_argument("--seed", type=int, default=0, help="seeds the demonstrator and the initial states")
+    p.add_argument("--image-size", type=int, nargs=2, default=(96, 128), metavar=("H", "W"), help="camera frames")
+    p.add_argument("--video-codec", choices=("av1", "h264"), default="av1", help="how the camera videos are stored")
     p.add_argument(
         "--noise",
         type=float,

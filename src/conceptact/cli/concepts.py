@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from conceptact.data.concepts_io import ConceptAnnotations
-from conceptact.data.format import CONCEPTS_PATH
-from conceptact.data.reader import LeRobotDataset
+if TYPE_CHECKING:  # loaded where used: `concepts --help` imports nothing heavy
+    from conceptact.data.reader import LeRobotDataset
 
 
 def register(subparsers) -> None:
@@ -20,6 +20,8 @@ def register(subparsers) -> None:
 
 
 def summary(ds: LeRobotDataset) -> dict:
+    from conceptact.data.concepts_io import ConceptAnnotations
+
     ann: ConceptAnnotations | None = ds.concepts
     if ann is None:
         return {
@@ -39,6 +41,9 @@ def summary(ds: LeRobotDataset) -> dict:
 
 
 def run_show(args) -> int:
+    from conceptact.data.format import CONCEPTS_PATH
+    from conceptact.data.reader import LeRobotDataset
+
     ds = LeRobotDataset(args.dataset, check_videos=False)
     info = summary(ds)
     if args.json:

@@ -17,7 +17,7 @@ import json
 import sys
 from pathlib import Path
 
-from conceptact.sim.tasks import SPLITS, task_names
+from conceptact.cli.choices import SPLITS, TASKS
 
 
 def register(subparsers) -> None:
@@ -30,7 +30,7 @@ def register(subparsers) -> None:
         required=True,
         help="policy checkpoint directory, a training checkpoint, or a run directory (its last checkpoint)",
     )
-    p.add_argument("--task", choices=task_names(), required=True)
+    p.add_argument("--task", choices=TASKS, required=True)
     p.add_argument(
         "--split",
         choices=(*SPLITS, "all"),

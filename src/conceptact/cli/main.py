@@ -54,7 +54,43 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(name).register(sub)
+    _dress(sub)
     return parser
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Descriptions as written; each option's default appended unless it is unset or its help names it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (
+            action.option_strings
+            and not any(default is unset for unset in (None, False, argparse.SUPPRESS))  # 0 is a default
+            and default not in ("", [], ())
+            and not isinstance(action, (argparse._StoreTrueAction, argparse._HelpAction, argparse._VersionAction))
+            and "default" not in text.lower()
+        ):
+            shown = " ".join(map(str, default)) if isinstance(default, (list, tuple)) else "%(default)s"
+            text = f"{text} (default: {shown})" if text else f"default: {shown}"
+        return text
+
+
+def _dress(sub) -> None:
+    """Every verb's page alike: a description (its one-line help when it has none, reST quotes dropped), the
+    defaults shown, required options marked.
+    """
+    helps = {a.dest: a.help for a in sub._choices_actions}
+    for verb, parser in sub.choices.items():
+        parser.formatter_class = HelpFormatter
+        parser.description = (parser.description or helps.get(verb) or "").replace("``", "`")
+        for action in parser._actions:
+            if action.required and action.option_strings and "required" not in (action.help or ""):
+                action.help = f"{action.help} (required)" if action.help else "required"
+        if parser._subparsers is not None:
+            for group in parser._subparsers._group_actions:
+                if isinstance(group, argparse._SubParsersAction):
+                    _dress(group)
 
 
 def _version() -> str:

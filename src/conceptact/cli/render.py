@@ -7,10 +7,12 @@ whole scripted demonstration. ``--camera all`` puts the ``front`` view beside th
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+from conceptact.cli.choices import TASKS
 
-from conceptact.sim.tasks import task_names
+if TYPE_CHECKING:
+    import numpy as np
 
 CAMERA_CHOICES = ("front", "scene", "wrist", "all")
 
@@ -19,7 +21,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "render", help="render a task configuration to .png or .mp4", description=__doc__.splitlines()[0]
     )
-    p.add_argument("--task", choices=task_names(), required=True)
+    p.add_argument("--task", choices=TASKS, required=True)
     p.add_argument("--config", required=True, help="configuration id (see `conceptact tasks show`)")
     p.add_argument("--out", type=Path, required=True, help="output .png or .mp4")
     p.add_argument("--rule", default=None, help="sorting rule variant: prose (default) or formula")
@@ -33,6 +35,8 @@ def register(subparsers) -> None:
 
 def _frame(env, camera: str, size: tuple[int, int]) -> np.ndarray:
     """One image (H, W, 3); for ``all`` the front view (H, W) above scene | wrist, each (H/2, W/2)."""
+    import numpy as np
+
     if camera == "front":
         return env.render()
     if camera != "all":
@@ -53,6 +57,8 @@ def _render(env, camera: str, size: tuple[int, int]) -> np.ndarray:
 
 
 def run(args) -> int:
+    import numpy as np
+
     from conceptact.cli.main import CLIError
     from conceptact.sim.demonstrator import ScriptedDemonstrator
     from conceptact.sim.env import make_env
@@ -89,6 +95,7 @@ def run(args) -> int:
 
 
 def _write_png(path: Path, image: np.ndarray) -> None:
+    import numpy as np
     from PIL import Image  # a matplotlib dependency
 
     Image.fromarray(np.ascontiguousarray(image)).save(path)
@@ -96,6 +103,7 @@ def _write_png(path: Path, image: np.ndarray) -> None:
 
 def _write_mp4(path: Path, frames: list[np.ndarray], fps: int) -> None:
     import av
+    import numpy as np
 
     h, w = frames[0].shape[:2]
     with av.open(str(path), "w") as container:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from conceptact.sim.tasks import SPLITS, get_task, task_names
+from conceptact.cli.choices import SPLITS, TASKS
 
 
 def register(subparsers) -> None:
@@ -13,7 +13,7 @@ def register(subparsers) -> None:
     )
     sub = p.add_subparsers(dest="tasks_command", required=True, metavar="ACTION")
     show = sub.add_parser("show", help="list a task's configurations with split, target and concepts")
-    show.add_argument("task", choices=task_names())
+    show.add_argument("task", choices=TASKS)
     show.add_argument("--rule", default=None, help="sorting rule variant: prose (default) or formula")
     show.add_argument("--split", choices=SPLITS, default=None, help="only this split")
     show.add_argument("--json", action="store_true", help="machine-readable output")
@@ -38,6 +38,8 @@ def _objects_text(config) -> str:
 
 
 def run_show(args) -> int:
+    from conceptact.sim.tasks import get_task
+
     task = get_task(args.task, args.rule)
     summary = task_summary(task, args.split)
     if args.json:

@@ -7,27 +7,67 @@ Unknown ``--key=value`` arguments are config overrides: ``--policy.chunk_size=50
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 
 def register(sub) -> None:
-    p = sub.add_parser("train", help="train a policy (dotted overrides: --policy.FIELD=VALUE, --FIELD=VALUE)")
-    p.add_argument("--dataset", action="append", default=None, metavar="DIR", help="LeRobot dataset (repeatable)")
-    p.add_argument("--method", default=None, help="act | conceptact | conceptact-heads | lav-act")
-    p.add_argument("--preset", default=None, help="paper | cpu (default: cpu)")
-    p.add_argument("--steps", type=int, default=None)
-    p.add_argument("--out", default=None, metavar="RUN_DIR")
-    p.add_argument("--seed", type=int, default=None)
-    p.add_argument("--data-fraction", type=float, default=None, help="seeded fraction of episodes to train on")
-    p.add_argument("--eval-every", type=int, default=None, help="rollouts in simulation every N steps (0 = off)")
-    p.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation (--eval.episodes)")
+    from conceptact.training.config import TrainConfig
+
+    d = TrainConfig()  # the defaults shown below are the config's own
+    p = sub.add_parser(
+        "train",
+        help="train a policy (dotted overrides: --policy.FIELD=VALUE, --FIELD=VALUE)",
+        description=__doc__.split("\n\n")[0].replace("``", "") + "\n\n" + OVERRIDES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--dataset",
+        action="append",
+        default=None,
+        metavar="DIR",
+        help="LeRobot dataset (repeatable); required unless --resume or --config names a run that has them",
+    )
+    p.add_argument(
+        "--method", default=None, help=f"act | conceptact | conceptact-heads | lav-act (default: {d.method})"
+    )
+    p.add_argument("--preset", default=None, help=f"paper | cpu (default: {d.preset})")
+    p.add_argument("--steps", type=int, default=None, help=f"optimiser steps (default: {d.steps})")
+    p.add_argument("--out", default=None, metavar="RUN_DIR", help=f"run directory to create (default: {d.out})")
+    p.add_argument("--seed", type=int, default=None, help=f"(default: {d.seed})")
+    p.add_argument(
+        "--data-fraction",
+        type=float,
+        default=None,
+        help=f"seeded fraction of episodes to train on (default: {d.data_fraction})",
+    )
+    p.add_argument(
+        "--eval-every",
+        type=int,
+        default=None,
+        help=f"rollouts in simulation every N steps (default: {d.eval_every}: off)",
+    )
+    p.add_argument(
+        "--eval-episodes",
+        type=int,
+        default=None,
+        help=f"episodes per evaluation (--eval.episodes; default: {d.eval.episodes})",
+    )
     p.add_argument(
         "--eval-task", default=None, help="sorting | ordering (--eval.task; default: inferred from the concepts)"
     )
     p.add_argument("--config", default=None, metavar="FILE", help="a saved run config (RUN_DIR/config.json)")
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue a run from its last checkpoint")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run, accepts_overrides=True)
+
+
+OVERRIDES = """\
+Any other --KEY=VALUE is a config override, checked before anything is written:
+  --policy.FIELD=VALUE   the policy config (conceptact params --method M lists the fields)
+  --eval.FIELD=VALUE     the periodic evaluation (EvalConfig)
+  --FIELD=VALUE          a training field (TrainConfig), also as --train.FIELD=VALUE
+Values parse as JSON (numbers, true/false, null, [lists]), else as strings."""
 
 
 def run(args) -> int:

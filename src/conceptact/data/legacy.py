@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from conceptact.data import format as fmt
-from conceptact.data.reader import EpisodeIndex
+from conceptact.data.episode_index import EpisodeIndex
 
 
 def load_v21(root: Path, info: dict) -> EpisodeIndex:

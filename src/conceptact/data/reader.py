@@ -12,7 +12,6 @@ order, and per camera ``videos/<key>/{chunk_index,file_index,from_timestamp,to_t
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -21,22 +20,10 @@ import pyarrow as pa
 from conceptact.constants import EPISODE_INDEX
 from conceptact.data import format as fmt
 from conceptact.data.concepts_io import ConceptAnnotations
+from conceptact.data.episode_index import EpisodeIndex
 from conceptact.data.frame_cache import FrameCache
 from conceptact.data.stats import Stats, aggregate, array_stats, image_stats, load_stats
 from conceptact.data.video import VideoError, decode_window, probe_video
-
-
-@dataclass
-class EpisodeIndex:
-    """What the reader needs per episode, whatever the on-disk version."""
-
-    lengths: np.ndarray  # (E,) int64
-    starts: np.ndarray  # (E,) int64 first global row of each episode
-    tasks: list[str]  # (E,) the episode's task string (the first, when several)
-    data_files: list[Path]  # data files in global row order
-    videos: dict[str, list[tuple[Path, float]]] = field(default_factory=dict)  # key → per episode (file, from_ts)
-    all_tasks: list[str] = field(default_factory=list)  # by task_index
-    episode_files: list[Path] = field(default_factory=list)  # (E,) the data file holding each episode
 
 
 def _load_v30(root: Path, info: dict) -> EpisodeIndex:

@@ -7,18 +7,24 @@ Usage::
     result.to_dict()   # what `conceptact eval` writes to eval.json
 """
 
-from conceptact.evaluation.config import EvalConfig
-from conceptact.evaluation.episode import concept_predictions
-from conceptact.evaluation.results import ConceptPrediction, EpisodeResult, EvalResult
-from conceptact.evaluation.rollout import check_compatible, evaluate_policy, run_episode
+import importlib
 
-__all__ = [
-    "ConceptPrediction",
-    "EpisodeResult",
-    "EvalConfig",
-    "EvalResult",
-    "check_compatible",
-    "concept_predictions",
-    "evaluate_policy",
-    "run_episode",
-]
+_LAZY = {
+    "EvalConfig": "conceptact.evaluation.config",
+    "concept_predictions": "conceptact.evaluation.episode",
+    "ConceptPrediction": "conceptact.evaluation.results",
+    "EpisodeResult": "conceptact.evaluation.results",
+    "EvalResult": "conceptact.evaluation.results",
+    "check_compatible": "conceptact.evaluation.rollout",
+    "evaluate_policy": "conceptact.evaluation.rollout",
+    "run_episode": "conceptact.evaluation.rollout",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = sorted(_LAZY)

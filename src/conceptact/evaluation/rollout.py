@@ -114,9 +114,20 @@ def _configurations(task: Task, split: str | None, configs: Sequence[str] | None
         chosen = [c for c in chosen if c.id in wanted]
     if not chosen:
         raise ValueError(
-            f"task {task.name!r}: no configurations in split {split!r}" + (f" among {list(configs)}" if configs else "")
+            f"task {task.name!r}: no configurations in split {split!r}"
+            + (f" among {list(configs)}" if configs else "")
+            + other_split_hint(task, configs)
         )
     return chosen
+
+
+def other_split_hint(task: Task, configs: Sequence[str] | None) -> str:
+    """``; cube-red-1 is in split 'eval': pass --split eval (or all)`` when the ids belong to another split."""
+    splits = sorted({task.configuration(c).split for c in configs or ()})
+    if len(splits) != 1:
+        return "; pass --split all" if splits else ""
+    verb = "is" if len(configs) == 1 else "are"
+    return f"; {', '.join(configs)} {verb} in split {splits[0]!r}: pass --split {splits[0]} (or all)"
 
 
 def check_compatible(policy, env) -> None:

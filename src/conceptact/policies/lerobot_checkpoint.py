@@ -16,6 +16,7 @@ from pathlib import Path
 from conceptact.constants import ACTION, OBS_STATE, camera_name
 from conceptact.policies.common.pretrained import CheckpointError, load_tensors
 from conceptact.policies.common.processor import ACTProcessor
+from conceptact.policies.registry import POLICIES, make_config
 
 # LeRobot policy type → this project's method.
 LEROBOT_TYPES = {"conceptact": "conceptact", "conceptact_heads": "conceptact-heads", "lav_act": "lav-act"}
@@ -41,8 +42,6 @@ def resolve_lerobot_dir(path: Path) -> Path | None:
 
 
 def load_lerobot_checkpoint(directory: str | Path, map_location: str = "cpu"):
-    from conceptact.policies.factory import POLICIES, make_config
-
     directory = Path(directory)
     data = json.loads((directory / "config.json").read_text())
     method = LEROBOT_TYPES[data["type"]]

@@ -91,7 +91,11 @@ def select_configurations(task, split: str | None, configs: Sequence[str] | None
         wanted = [task.configuration(c) for c in configs]  # KeyError names unknown ids
         chosen = [c for c in chosen if c in wanted]
         if not chosen:
-            raise ValueError(f"none of the configurations {list(configs)} is in split {split!r}")
+            from conceptact.evaluation.rollout import other_split_hint
+
+            raise ValueError(
+                f"none of the configurations {list(configs)} is in split {split!r}{other_split_hint(task, configs)}"
+            )
     return chosen
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from conceptact.choices import Method, Preset, check_choice, check_fields
+from conceptact.choices import Method, Preset, check_choice, check_fields, check_overrides
 from conceptact.evaluation.config import EvalConfig
 from conceptact.run_layout import CONFIG_FILE
 
@@ -149,7 +149,6 @@ def parse_value(text: str) -> Any:
 def apply_overrides(config: TrainConfig, overrides: list[str]) -> TrainConfig:
     """``--policy.chunk_size=50`` / ``--eval.episodes=5`` / ``--train.batch_size=16`` / ``--batch_size=16``."""
     values = config.to_dict()
-    train_fields = set(values)
     for item in overrides:
         if not item.startswith("--") or "=" not in item:
             raise ValueError(f"override {item!r}: expected --policy.FIELD=VALUE, --eval.FIELD=VALUE or --FIELD=VALUE")
@@ -162,9 +161,14 @@ def apply_overrides(config: TrainConfig, overrides: list[str]) -> TrainConfig:
             values["eval"] = {**values["eval"], key[len("eval.") :]: value}  # EvalConfig names an unknown one
             continue
         key = key.removeprefix("train.")
-        if key not in train_fields or key in ("policy", "eval"):
-            raise ValueError(f"override {item!r}: unknown field {key!r}; training fields: {sorted(train_fields)}")
+        if key in ("policy", "eval"):
+            raise ValueError(f"override {item!r}: set its fields one by one, --{key}.FIELD=VALUE")
+        check_overrides("--train", {key: value}, TrainConfig, "training field")
         values[key] = value
+    from conceptact.policies.factory import config_class
+
+    check_overrides("--policy", values["policy"], config_class(values["method"]), "policy field")
+    check_overrides("--eval", values["eval"], EvalConfig, "evaluation field")
     return TrainConfig.from_dict(values, where="overrides")
 
 
