@@ -152,6 +152,9 @@ def test_demo_job_writes_its_report(tmp_path):
     assert (tmp_path / "demo" / "report" / "training_curves.png").stat().st_size > 10_000
     assert (tmp_path / "demo" / "report" / "concept_curves.png").stat().st_size > 10_000
     assert "red cube *" in table and "first-query concept accuracy" in table
+    md = (tmp_path / "demo" / "report" / "summary.md").read_text()
+    assert table in md and "'Every draw'" in md and md.startswith("# conceptact demo: sorting, rule prose, seed 0")
+    assert main(["report", str(tmp_path / "demo")]) == 0  # a demo's output: its summary, not a sweep's error
     # A second run reuses the complete dataset instead of collecting again.
     again = run_demo(cfg)
     assert again["methods"].keys() == {"act", "conceptact"}

@@ -29,6 +29,11 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from conceptact.experiments.report import REPORT_DIR, poi_markdown, write_report
 
+    demo_summary = args.dir / REPORT_DIR / "summary.md"
+    if not (args.dir / "results.parquet").exists() and demo_summary.is_file():  # a `conceptact demo` output
+        print(demo_summary.read_text(), end="")
+        return 0
+
     report = write_report(args.dir, reps=args.reps, confidence=args.confidence, seed=args.seed)
     if args.json:
         print(json.dumps(report, indent=2))

@@ -119,7 +119,32 @@ def run_demo(cfg: DemoConfig) -> dict:
         "config": asdict(cfg),
     }
     atomic_write_bytes(report / "summary.json", json.dumps(summary, indent=2).encode())
+    atomic_write_bytes(report / SUMMARY_MD, summary_markdown(summary).encode())
     return summary
+
+
+SUMMARY_MD = "summary.md"
+
+
+def summary_markdown(summary: dict) -> str:
+    """``report/summary.md``: the side-by-side table the demo prints, with what it ran and how to read it."""
+    cfg = summary["config"]
+    return "\n".join(
+        [
+            f"# conceptact demo: {summary['task']}, rule {summary['rule']}, seed {cfg['seed']}",
+            "",
+            f"{cfg['steps']} training steps per method, {cfg['episodes_per_config']} demonstrations per training "
+            "configuration; held-out configurations are object types never seen in training.",
+            "",
+            "```text",
+            format_table(summary),
+            "```",
+            "",
+            "Each run is one draw of the seed and of the CPU's float rounding; the spread of these figures over "
+            "draws is measured in docs/learning.md, section 'Every draw'.",
+            "",
+        ]
+    )
 
 
 def _method_job(job: tuple) -> tuple[dict, list[dict], dict]:
