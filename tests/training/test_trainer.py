@@ -364,3 +364,16 @@ def test_concept_classes_supervise_a_subset_of_the_annotated_classes(dataset, tm
     color_only = select_classes(LeRobotDataset(dataset).concepts.schema, ["color"], dataset)
     with pytest.raises(ValueError, match=r"concept class\(es\) \['shape'\] are not in the given schema"):
         EpisodeFrameDataset(LeRobotDataset(dataset), 4, concept_schema=color_only)
+
+
+def test_the_concept_signal_is_logged_every_n_steps_and_changes_no_weight(dataset, tmp_path):
+    policy = {**tiny_config(dataset, "x").policy, "dropout": 0.1}  # every step draws from the RNG
+    measured = train(tiny_config(dataset, tmp_path / "a", policy=policy, concept_signal_every=2, log_every=3))
+    plain = train(tiny_config(dataset, tmp_path / "b", policy=policy, concept_signal_every=0))
+    logged = {m["step"]: m.get("concept_signal") for m in read_metrics(tmp_path / "a") if m["split"] == "train"}
+    assert sorted(s for s, v in logged.items() if v is not None) == [2, 4, 6]
+    assert all(v > 0 for v in logged.values() if v is not None)
+    assert not any("concept_signal" in m for m in read_metrics(tmp_path / "b"))
+    a, b = _weights(tmp_path / "a"), _weights(tmp_path / "b")
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert measured.step == plain.step == 6

@@ -46,6 +46,10 @@ class TrainConfig:
     # Exponential moving average of the weights (training/ema.py): checkpoints, evaluations and validation use
     # the average, the optimiser steps the raw weights. 0: off (runs saved before it existed load as off).
     ema_decay: float = 0.0
+    # Concept methods: every N steps log `concept_signal`, ‖∇ λ·L_concept‖ / ‖∇ L_action‖ over the shared trunk
+    # (ConceptPolicy.concept_signal), measured on that step's batch with the RNG put back, so training is
+    # unchanged. One measurement costs about a step and a half: 250 keeps it under 1 %. 0: off.
+    concept_signal_every: int = 250
     # None takes the preset's value (TRAIN_PRESETS); the saved config records the resolved one.
     warmup_steps: int | None = None  # linear learning-rate warm-up over this many steps
     lr_schedule: str | None = None  # after warm-up: constant, or cosine decay to 0 at `steps`
@@ -94,6 +98,8 @@ class TrainConfig:
         for name in ("log_every", "val_every", "save_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"TrainConfig.{name}={getattr(self, name)}: must be ≥ 1")
+        if not isinstance(self.concept_signal_every, int) or self.concept_signal_every < 0:
+            raise ValueError(f"TrainConfig.concept_signal_every={self.concept_signal_every!r}: expected N ≥ 0 (0: off)")
         if self.keep_checkpoints < 0:
             raise ValueError(f"TrainConfig.keep_checkpoints={self.keep_checkpoints}: must be ≥ 0 (0 keeps all)")
         if self.eval_every < 0:

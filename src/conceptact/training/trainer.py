@@ -185,7 +185,11 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
             with stop.deferred():  # a stop asked for now waits for the step to be kept
                 step_start = time.perf_counter()
                 policy.training_step = step  # steps done before this update: a λ schedule reads it
-                metrics = train_step(model, policy, optimizer, scheduler, next(batches), cfg, device)
+                batch = next(batches)
+                signal = concept_signal_due(cfg, policy, step + 1) and measure_concept_signal(policy, batch)
+                metrics = train_step(model, policy, optimizer, scheduler, batch, cfg, device)
+                if signal is not False:
+                    metrics["concept_signal"] = signal
                 if ema is not None:
                     ema.update(policy)
                 metrics = average_metrics(metrics, info)
@@ -193,7 +197,7 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
                 done = step + 1
                 window += cfg.batch_size
                 bar.update(1)
-                if done % cfg.log_every == 0 or done == cfg.steps:
+                if done % cfg.log_every == 0 or done == cfg.steps or "concept_signal" in metrics:
                     rate = window / max(time.perf_counter() - tic, 1e-9)
                     tic, window = time.perf_counter(), 0
                     lrs = {f"lr/{g.get('name', i)}": g["lr"] for i, g in enumerate(optimizer.param_groups)}
@@ -248,6 +252,19 @@ def train_step(model, policy, optimizer, scheduler, batch, cfg: TrainConfig, dev
     scheduler.step()
     metrics["grad_norm"] = float(grad_norm)
     return metrics
+
+
+def concept_signal_due(cfg: TrainConfig, policy, done: int) -> bool:
+    return bool(cfg.concept_signal_every) and done % cfg.concept_signal_every == 0 and hasattr(policy, "concept_signal")
+
+
+def measure_concept_signal(policy, batch) -> float:
+    """``policy.concept_signal`` on this step's batch, before its update, with the RNG states put back: the
+    run trains exactly as it would without the measurement.
+    """
+    with torch.random.fork_rng(devices=[policy.device] if policy.device.type == "cuda" else []):
+        policy.train()
+        return policy.concept_signal(batch)
 
 
 def clip_gradients(policy, max_norm: float, device: torch.device) -> torch.Tensor:
