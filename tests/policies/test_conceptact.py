@@ -158,7 +158,7 @@ def test_cpu_preset_concept_fields_do_not_reach_plain_act():
     try:
         assert make_config("act", "_test", pretrained_backbone=False).dim_model == 64
         assert make_config("conceptact", "_test", concept_schema=SCHEMA).concept_proj_init == "identity"
-        with pytest.raises(TypeError, match="concept_proj_init"):
+        with pytest.raises(ValueError, match="policy.concept_proj_init: no such policy field of ACTConfig"):
             make_config("act", "_test", concept_proj_init="identity")  # an explicit override is not filtered
     finally:
         del PRESETS["_test"]

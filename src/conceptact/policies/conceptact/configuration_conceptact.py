@@ -37,6 +37,18 @@ class ConceptACTConfig(ConceptConfigMixin, ACTConfig):
     # shared trunk, not W_proj). None: `lr`. AdamW's steps do not scale with λ, so this, not λ, sets how fast
     # the concept layer fits its targets (a lever of issue 21: docs/learning.md).
     lr_concept: float | None = None
+    # Levers of the concept signal (issue 49; docs/learning.md "Concept signal"). Their defaults are the
+    # layer as it was. `concept_embedding_init`: E_j Xavier-uniform on (C_j, D), which starts the keys tiny
+    # and nearly equal, or `normal` with std `concept_embedding_std` (1.0; the authors' fork uses about
+    # 1/√D, truncated).
+    concept_embedding_init: Literal["xavier", "normal"] = "xavier"
+    concept_embedding_std: float = 1.0
+    # Add the encoder's position embedding to the concept queries, Q = (X + pos) W_Q, so a token's vote can
+    # depend on where it is (a zone's colour is a question about one place). False: Q = X W_Q.
+    concept_query_position: bool = False
+    # Which tokens' attention is mean-pooled into the concept prediction ĉ_j: `all`, the `scene` camera's
+    # feature-map tokens (the wrist camera cannot see most zones), or the `first` (latent) token alone.
+    concept_pool: Literal["all", "scene", "first"] = "all"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -45,6 +57,17 @@ class ConceptACTConfig(ConceptConfigMixin, ACTConfig):
             raise ValueError(f"{type(self).__name__}.concept_loss={self.concept_loss!r}: expected 'paper' or 'nll'")
         if self.lr_concept is not None and not self.lr_concept > 0:
             raise ValueError(f"{type(self).__name__}.lr_concept={self.lr_concept}: expected a rate > 0, or None")
+        name = type(self).__name__
+        if self.concept_embedding_init not in ("xavier", "normal"):
+            raise ValueError(
+                f"{name}.concept_embedding_init={self.concept_embedding_init!r}: expected 'xavier' or 'normal'"
+            )
+        if not self.concept_embedding_std > 0:
+            raise ValueError(f"{name}.concept_embedding_std={self.concept_embedding_std}: expected a std > 0")
+        if self.concept_pool not in ("all", "scene", "first"):
+            raise ValueError(f"{name}.concept_pool={self.concept_pool!r}: expected 'all', 'scene' or 'first'")
+        if self.concept_pool == "scene" and "scene" not in self.cameras:
+            raise ValueError(f"{name}.concept_pool='scene': no camera named 'scene' among {list(self.cameras)}")
         if self.concept_proj_init not in ("xavier", "identity"):
             raise ValueError(
                 f"{type(self).__name__}.concept_proj_init={self.concept_proj_init!r}: expected 'xavier' or 'identity'"

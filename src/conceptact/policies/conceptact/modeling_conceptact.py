@@ -70,7 +70,9 @@ class ConceptACT(ACT):
 
     def _build_encoder(self) -> nn.Module:
         c = self.config
-        self.concept_layer = ConceptEncoderLayer(self._layer(), c.dim_model, c.schema.sizes)
+        self.concept_layer = ConceptEncoderLayer(
+            self._layer(), c.dim_model, c.schema.sizes, query_position=c.concept_query_position
+        )
         # Pre-norm stacks end with a LayerNorm; the concept layer is the stack's last layer, so that norm
         # belongs after it (on the memory the decoder reads), not between the standard layers and it.
         self.memory_norm = nn.LayerNorm(c.dim_model) if c.pre_norm else nn.Identity()
@@ -81,6 +83,9 @@ class ConceptACT(ACT):
 
     def _reset_transformer_parameters(self) -> None:
         super()._reset_transformer_parameters()
+        if self.config.concept_embedding_init == "normal":
+            for cls in self.concept_layer.classes:
+                nn.init.normal_(cls.embeddings, std=self.config.concept_embedding_std)
         if self.config.concept_proj_init == "identity":
             proj, D = self.concept_layer.proj, self.config.dim_model
             with torch.no_grad():
@@ -92,7 +97,20 @@ class ConceptACT(ACT):
         x = self.encoder(tokens, pos=pos)
         y, attention = self.concept_layer(x, pos)  # (B, S, D), K × (B, S, C_j)
         # Pooling is what the concept loss supervises; it costs nothing next to the layer itself.
-        return self.memory_norm(y), {"probs": [a.mean(dim=1) for a in attention]}
+        tokens = self._pooled_tokens(x.shape[1])
+        return self.memory_norm(y), {"probs": [a[:, tokens].mean(dim=1) for a in attention]}
+
+    def _pooled_tokens(self, n_tokens: int) -> slice:
+        """The tokens whose attention ``concept_pool`` averages: [latent, state, camera 0's h·w, camera 1's…]."""
+        pool = self.config.concept_pool
+        if pool == "all":
+            return slice(None)
+        if pool == "first":
+            return slice(0, 1)
+        cameras = list(self.config.cameras)
+        per_camera = (n_tokens - 2) // len(cameras)
+        start = 2 + cameras.index("scene") * per_camera
+        return slice(start, start + per_camera)
 
 
 class ConceptEncoderLayer(nn.Module):
@@ -103,17 +121,19 @@ class ConceptEncoderLayer(nn.Module):
     Y = W_proj [X; o^(1); …; o^(K)] + b (B, S, D): the residual X lets the decoder ignore the concepts.
     """
 
-    def __init__(self, base: EncoderLayer, dim: int, class_sizes: list[int]):
+    def __init__(self, base: EncoderLayer, dim: int, class_sizes: list[int], query_position: bool = False):
         super().__init__()
         self.base = base
         self.classes = nn.ModuleList(ClassConceptAttention(dim, n) for n in class_sizes)
         self.proj = nn.Linear(dim * (len(class_sizes) + 1), dim)
+        self.query_position = query_position  # the concept queries see the tokens' positions
 
     def forward(self, x: Tensor, pos: Tensor | None = None) -> tuple[Tensor, list[Tensor]]:
         x = self.base(x, pos=pos)  # (B, S, D)
+        queries = x + pos if self.query_position and pos is not None else x
         outputs, attention = [x], []
         for cls in self.classes:
-            o, a = cls(x)  # (B, S, D), (B, S, C_j)
+            o, a = cls(x, queries)  # (B, S, D), (B, S, C_j)
             outputs.append(o)
             attention.append(a)
         return self.proj(torch.cat(outputs, dim=-1)), attention  # (B, S, (K+1)·D) → (B, S, D)
@@ -135,10 +155,11 @@ class ClassConceptAttention(nn.Module):
         # parameter or buffer, so checkpoints never carry one.
         self.forced: Tensor | None = None
 
-    def forward(self, x: Tensor) -> tuple[Tensor, Tensor]:
+    def forward(self, x: Tensor, queries: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        """``queries``: what the queries are computed from (x, or x plus positions); x by default."""
         v = self.v(self.embeddings)  # (C, D)
         if self.forced is None:
-            q = self.q(x)  # (B, S, D)
+            q = self.q(x if queries is None else queries)  # (B, S, D)
             k = self.k(self.embeddings)  # (C, D)
             attn = torch.softmax(q @ k.T * self.scale, dim=-1)  # (B, S, C)
         else:

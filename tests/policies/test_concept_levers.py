@@ -1,0 +1,73 @@
+"""The concept-signal levers of ConceptACT's config (issue 49): each changes what it says and nothing else, and
+configs saved before them load with the layer as it was.
+"""
+
+import dataclasses
+
+import pytest
+import torch
+
+from conceptact.testing import synthetic_batch
+
+from .conftest import SCHEMA, tiny_config, tiny_policy
+
+
+def _obs(batch):
+    return {k: v for k, v in batch.items() if k.startswith("observation.")}
+
+
+def _built(**overrides):
+    torch.manual_seed(0)
+    return tiny_policy("conceptact", **overrides)
+
+
+def test_normal_embedding_init_changes_the_embeddings_alone():
+    base, normal = _built(), _built(concept_embedding_init="normal", concept_embedding_std=1.0)
+    a, b = base.state_dict(), normal.state_dict()
+    changed = {k for k in a if not torch.equal(a[k], b[k])}
+    assert changed == {f"model.concept_layer.classes.{j}.embeddings" for j in range(len(SCHEMA.classes))}
+    stds = torch.cat([c.embeddings.flatten() for c in normal.model.concept_layer.classes]).std()
+    xavier = torch.cat([c.embeddings.flatten() for c in base.model.concept_layer.classes]).std()
+    assert 0.8 < float(stds) < 1.2 and float(xavier) < 0.5  # Xavier on (C, 32) starts them far smaller
+    small = _built(concept_embedding_init="normal", concept_embedding_std=0.1)
+    assert float(torch.cat([c.embeddings.flatten() for c in small.model.concept_layer.classes]).std()) < 0.15
+
+
+def test_positions_in_the_concept_queries_change_the_readings_not_the_shapes():
+    base = _built().eval()
+    placed = _built(concept_query_position=True).eval()
+    placed.load_state_dict(base.state_dict())  # the same weights: only the queries differ
+    obs = _obs(synthetic_batch(base.config, batch_size=3))
+    a, b = base.predict_concepts(obs), placed.predict_concepts(obs)
+    assert all(a[k].shape == b[k].shape for k in a)
+    assert any(not torch.allclose(a[k], b[k]) for k in a)
+    assert base.predict_chunk(obs).shape == placed.predict_chunk(obs).shape
+
+
+@pytest.mark.parametrize("pool", ["first", "scene"])
+def test_the_pooled_token_set_is_the_one_named(pool):
+    policy = _built(concept_pool=pool).eval()
+    captured = {}
+    hook = policy.model.concept_layer.classes[1].register_forward_hook(
+        lambda module, inputs, output: captured.update(attn=output[1])
+    )
+    probs = policy.predict_concepts(_obs(synthetic_batch(policy.config)))["color"]
+    hook.remove()
+    attn = captured["attn"]  # (B, S, C): [latent, state, scene's 2×2 tokens, wrist's 2×2]
+    expected = attn[:, :1].mean(1) if pool == "first" else attn[:, 2:6].mean(1)
+    torch.testing.assert_close(probs, expected)
+    assert not torch.allclose(probs, attn.mean(1))
+
+
+def test_the_options_are_checked_and_old_configs_load_as_before():
+    with pytest.raises(ValueError, match="concept_pool='scene': no camera named 'scene'"):
+        tiny_config("conceptact", concept_pool="scene", cameras=("top",))
+    with pytest.raises(ValueError, match="concept_embedding_std"):
+        tiny_config("conceptact", concept_embedding_std=0.0)
+    config = tiny_config("conceptact")
+    saved = config.to_dict()
+    new = {"concept_embedding_init", "concept_embedding_std", "concept_query_position", "concept_pool"}
+    assert new <= set(saved)
+    old = type(config).from_dict({k: v for k, v in saved.items() if k not in new})  # written before the levers
+    assert dataclasses.asdict(old) == dataclasses.asdict(config)
+    assert (old.concept_embedding_init, old.concept_query_position, old.concept_pool) == ("xavier", False, "all")
