@@ -299,7 +299,9 @@ def test_eval_config_nests_overrides_and_loads_legacy_flat_fields():
     cfg = apply_overrides(TrainConfig(), ["--eval.episodes=3", "--eval.task=ordering", "--eval.split=train"])
     assert cfg.eval.episodes == 3 and cfg.eval.task == "ordering" and cfg.eval.split == "train"
     assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg  # what config.json round-trips
-    with pytest.raises(ValueError, match=r"unknown evaluation field\(s\) \['epsiodes'\]"):
+    with pytest.raises(
+        ValueError, match=r"--eval.epsiodes: no such evaluation field of EvalConfig; did you mean episodes"
+    ):
         apply_overrides(TrainConfig(), ["--eval.epsiodes=3"])
     # Run configs saved before EvalConfig kept the fields flat.
     legacy = TrainConfig.from_dict({"eval_every": 5, "eval_episodes": 4, "eval_task": "sorting", "eval_max_steps": 20})
