@@ -64,3 +64,12 @@ def test_no_modules_import_each_other_round_a_circle():
 
 def test_the_circle_finder_finds_one():
     assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_no_module_grows_past_about_400_lines():
+    long = {
+        str(p.relative_to(ROOT)): n
+        for p in (ROOT / "conceptact").rglob("*.py")
+        if (n := len(p.read_text().splitlines())) > 420
+    }
+    assert long == {}, "split these by concern"

@@ -79,7 +79,7 @@ def test_the_wheels_carry_their_licence_and_run_without_the_source_tree(tmp_path
     assert where.startswith(purelib) and str(ROOT / "src") not in where
     conceptact = str(venv / "bin" / "conceptact")
     assert "50 configurations" in run(conceptact, "tasks", "show", "sorting")
-    parse = "from conceptact.experiments.sweep_config import load_sweep; print(len(load_sweep('paper').cells()))"
+    parse = "from conceptact.experiments.sweep.config import load_sweep; print(len(load_sweep('paper').cells()))"
     cells = run(str(python), "-c", parse)
     assert int(cells) > 0
     dataset = tmp_path / "one"

@@ -16,8 +16,8 @@ def test_evaluations_are_listed_in_step_order_and_stray_files_are_ignored(tmp_pa
 
 def test_the_sweeps_readers_name_run_files_without_loading_torch():
     code = (
-        "import sys, conceptact.experiments.report, conceptact.experiments.sweep_status, "
-        "conceptact.experiments.sweep_export; print('torch' in sys.modules)"
+        "import sys, conceptact.experiments.report, conceptact.experiments.sweep.status, "
+        "conceptact.experiments.sweep.export; print('torch' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"

@@ -10,7 +10,7 @@ import torch
 from conceptact.cli.main import main
 from conceptact.evaluation import EvalConfig
 from conceptact.evaluation.interventions import followed
-from conceptact.experiments.report_evals import final_evals
+from conceptact.experiments.report.evals import final_evals
 from conceptact.policies.common.interventions import InterventionError, parse_interventions
 from conceptact.sim import get_task
 from conceptact.testing import synthetic_batch

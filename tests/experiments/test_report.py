@@ -6,9 +6,9 @@ import json
 import pytest
 
 from conceptact.cli.main import main
-from conceptact.experiments.paper_results import LAV_ACT_DEFAULT_MODE, paper_method, verdict
 from conceptact.experiments.report import write_report
-from conceptact.experiments.results_table import ResultsTable
+from conceptact.experiments.report.paper_results import LAV_ACT_DEFAULT_MODE, paper_method, verdict
+from conceptact.experiments.sweep.results_table import ResultsTable
 from conceptact.policies.lav_act.configuration_lav_act import LAVACTConfig
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

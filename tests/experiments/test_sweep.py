@@ -11,10 +11,10 @@ from pathlib import Path
 import pytest
 
 from conceptact.cli.main import main
-from conceptact.experiments.executors import LocalExecutor, RayExecutor
-from conceptact.experiments.results_table import FAILED, OK, ResultsTable
-from conceptact.experiments.sweep import cell_job, run_sweep
-from conceptact.experiments.sweep_config import PAPER_FRACTIONS, PAPER_SEEDS, SweepConfig, load_sweep, shipped_sweeps
+from conceptact.experiments.sweep.run import cell_job, run_sweep
+from conceptact.experiments.sweep.config import PAPER_FRACTIONS, PAPER_SEEDS, SweepConfig, load_sweep, shipped_sweeps
+from conceptact.experiments.sweep.executors import LocalExecutor, RayExecutor
+from conceptact.experiments.sweep.results_table import FAILED, OK, ResultsTable
 from conceptact.testing import TINY_POLICY
 from conceptact.training import train
 from conceptact.training.logger import read_metrics
@@ -326,7 +326,7 @@ def test_per_task_settings_reach_their_cells_and_a_task_added_later_brings_its_o
     assert evals["ordering"]["max_steps"] == 3 and evals["ordering"]["task"] == "ordering"  # the rest is [eval]'s
     out = tmp_path / "sweep"
     run_sweep(micro(sorting_data, methods=["act"]), out, LocalExecutor(1), progress=False)
-    from conceptact.experiments.sweep import record_sweep
+    from conceptact.experiments.sweep.protocol import record_sweep
 
     grown = micro(sorting_data, methods=["act"], tasks=["sorting", "ordering"], per_task={"ordering": {"steps": 7}})
     record_sweep(grown, out)  # ordering is new: its entry is accepted with it
@@ -337,8 +337,8 @@ def test_per_task_settings_reach_their_cells_and_a_task_added_later_brings_its_o
 
 
 def test_a_task_collects_its_own_number_of_demonstrations(tmp_path, monkeypatch, sorting_data):
-    from conceptact.experiments import collection
-    from conceptact.experiments import sweep as sweep_module
+    from conceptact.experiments.sweep import collection
+    from conceptact.experiments.sweep import run as sweep_module
 
     asked = {}
     monkeypatch.setattr(collection, "ensure_demonstrations", lambda task, path, n, *a: asked.setdefault(task, n))

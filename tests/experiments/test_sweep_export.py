@@ -7,11 +7,11 @@ import json
 import pytest
 
 from conceptact.cli.main import main
-from conceptact.experiments.results_table import FAILED, OK, ResultsTable
-from conceptact.experiments.sweep import record_sweep
-from conceptact.experiments.sweep_config import SweepConfig
-from conceptact.experiments.sweep_export import export_sweep
-from conceptact.experiments.sweep_status import sweep_status
+from conceptact.experiments.sweep.config import SweepConfig
+from conceptact.experiments.sweep.export import export_sweep
+from conceptact.experiments.sweep.protocol import record_sweep
+from conceptact.experiments.sweep.results_table import FAILED, OK, ResultsTable
+from conceptact.experiments.sweep.status import sweep_status
 from conceptact.run_layout import EVALS_DIR as EVALS
 
 SWEEP = dict(name="carry", tasks=["sorting"], methods=["act", "conceptact"], fractions=[1.0], seeds=[0, 1], steps=100)

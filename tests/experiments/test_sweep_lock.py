@@ -12,14 +12,15 @@ import pytest
 
 from conceptact import dirlock
 from conceptact.cli.main import main
-from conceptact.experiments import sweep_lock
-from conceptact.experiments.results_table import ResultsTable
-from conceptact.experiments.sweep import record_sweep, run_sweep
-from conceptact.experiments.sweep_config import SweepConfig
-from conceptact.experiments.sweep_export import export_sweep
-from conceptact.experiments.sweep_lock import DRIVER_FILE, SweepBusyError, holder, holding
-from conceptact.experiments.sweep_restart import restart_task
-from conceptact.experiments.sweep_status import render_status, sweep_status
+from conceptact.experiments.sweep import lock as sweep_lock
+from conceptact.experiments.sweep.config import SweepConfig
+from conceptact.experiments.sweep.export import export_sweep
+from conceptact.experiments.sweep.lock import DRIVER_FILE, SweepBusyError, holder, holding
+from conceptact.experiments.sweep.protocol import record_sweep
+from conceptact.experiments.sweep.restart import restart_task
+from conceptact.experiments.sweep.results_table import ResultsTable
+from conceptact.experiments.sweep.run import run_sweep
+from conceptact.experiments.sweep.status import render_status, sweep_status
 
 SWEEP = dict(name="held", tasks=["sorting"], methods=["act"], fractions=[1.0], seeds=[0], steps=10)
 TOML = 'name = "held"\ntasks = ["sorting"]\nmethods = ["act"]\nfractions = [1.0]\nseeds = [0]\nsteps = 10\n'
@@ -79,7 +80,7 @@ def test_a_killed_driver_leaves_no_lock_behind(tmp_path):
     script = textwrap.dedent(
         f"""
         import sys, time
-        from conceptact.experiments.sweep_lock import holding
+        from conceptact.experiments.sweep.lock import holding
         with holding({str(out)!r}, "sweep 'held'"):
             print("held", flush=True)
             time.sleep(60)

@@ -6,10 +6,10 @@ from pathlib import Path
 import pytest
 
 from conceptact.cli.main import main
-from conceptact.experiments.results_table import FAILED, OK, ResultsTable
-from conceptact.experiments.sweep import record_sweep
-from conceptact.experiments.sweep_config import SweepConfig, cell_id
-from conceptact.experiments.sweep_restart import SUPERSEDED_DIR, restart_task
+from conceptact.experiments.sweep.config import SweepConfig, cell_id
+from conceptact.experiments.sweep.protocol import record_sweep
+from conceptact.experiments.sweep.restart import SUPERSEDED_DIR, restart_task
+from conceptact.experiments.sweep.results_table import FAILED, OK, ResultsTable
 
 TOML = (
     'name = "two"\ntasks = ["sorting", "ordering"]\nmethods = ["act"]\nfractions = [1.0]\nseeds = [1, 2]\n'

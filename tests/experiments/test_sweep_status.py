@@ -5,9 +5,9 @@ import json
 import pytest
 
 from conceptact.cli.main import main
-from conceptact.experiments.results_table import ResultsTable
-from conceptact.experiments.sweep_config import SweepConfig
-from conceptact.experiments.sweep_status import render_status, sweep_status
+from conceptact.experiments.sweep.config import SweepConfig
+from conceptact.experiments.sweep.results_table import ResultsTable
+from conceptact.experiments.sweep.status import render_status, sweep_status
 
 SWEEP = dict(
     name="status",
@@ -166,7 +166,7 @@ def test_cli_status_prints_json_and_writes_nothing(sweep_dir, tmp_path, capsys):
 
 
 def test_a_directory_started_with_another_protocol_is_said_to_refuse_a_rerun(sweep_dir):
-    from conceptact.experiments.sweep import record_sweep
+    from conceptact.experiments.sweep.protocol import record_sweep
 
     record_sweep(SweepConfig.from_dict(SWEEP), sweep_dir)
     assert sweep_status(SweepConfig.from_dict(SWEEP), sweep_dir, workers=2)["refused"] is None

@@ -107,7 +107,7 @@ def test_collect_noise_zero_is_byte_identical_and_noise_is_recorded_in_the_meta(
 
 def test_ensure_demonstrations_does_not_reuse_data_of_another_noise(tmp_path, capsys):
     from conceptact.data import LeRobotDataset
-    from conceptact.experiments.collection import ensure_demonstrations
+    from conceptact.experiments.sweep.collection import ensure_demonstrations
 
     path = tmp_path / "ds"
     ensure_demonstrations("sorting", path, 1, ["cube-green-1"], progress=False)

@@ -63,9 +63,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from conceptact.experiments.executors import make_executor
     from conceptact.experiments.sweep import run_sweep
-    from conceptact.experiments.sweep_config import load_sweep
+    from conceptact.experiments.sweep.config import load_sweep
+    from conceptact.experiments.sweep.executors import make_executor
 
     sweep = load_sweep(args.sweep)
     if args.json and not args.status:
@@ -117,7 +117,7 @@ def run(args) -> int:
 def _status(sweep, args) -> int:
     import json
 
-    from conceptact.experiments.sweep_status import render_status, sweep_status
+    from conceptact.experiments.sweep.status import render_status, sweep_status
     from conceptact.threads import available_cores
 
     status = sweep_status(sweep, args.out, args.workers or available_cores())
@@ -126,7 +126,7 @@ def _status(sweep, args) -> int:
 
 
 def _restart(sweep, args) -> int:
-    from conceptact.experiments.sweep_restart import restart_task
+    from conceptact.experiments.sweep.restart import restart_task
 
     done = restart_task(sweep, args.out, args.restart_task)
     under = f"its new [per_task.{done.task}] entry {done.entry}" if done.changed else "the same settings (unchanged)"
@@ -139,7 +139,7 @@ def _restart(sweep, args) -> int:
 
 
 def _export(args) -> int:
-    from conceptact.experiments.sweep_export import export_sweep
+    from conceptact.experiments.sweep.export import export_sweep
 
     done = export_sweep(args.out, args.export)
     print(

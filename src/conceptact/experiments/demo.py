@@ -180,7 +180,7 @@ class _StepProgress:
 
 
 def collect_dataset(cfg: DemoConfig, path: Path) -> Path:
-    from conceptact.experiments.collection import ensure_demonstrations
+    from conceptact.experiments.sweep.collection import ensure_demonstrations
 
     return ensure_demonstrations(
         cfg.task, path, cfg.episodes_per_config, cfg.configs, cfg.seed, cfg.progress, rule=cfg.rule, noise=cfg.noise

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from conceptact.experiments.results_table import OK
+from conceptact.experiments.sweep.results_table import OK
 from conceptact.run_layout import EVAL_FILE
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from conceptact.atomic import atomic_write_bytes
-from conceptact.experiments.results_table import FAILED, OK
+from conceptact.experiments.sweep.results_table import FAILED, OK
 from conceptact.run_layout import EVAL_FILE, eval_paths, last_pointer
 
 
@@ -84,7 +84,7 @@ def last_eval(run_dir: Path) -> Path | None:
 
 def read_rows(run_dir: Path, labels: dict[str, Any]) -> list[dict[str, Any]]:
     """One row per evaluation the run logged: its per-episode scores, and the hold-out loss at that step."""
-    from conceptact.experiments.report_evals import first_query_accuracy
+    from conceptact.experiments.report.evals import first_query_accuracy
     from conceptact.training.logger import read_metrics
 
     records = read_metrics(run_dir)

@@ -14,8 +14,8 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Sequence
 
-from conceptact.experiments.results_table import FAILED
-from conceptact.experiments.sweep_cell import CellJob, CellOutcome, run_cell
+from conceptact.experiments.sweep.cell import CellJob, CellOutcome, run_cell
+from conceptact.experiments.sweep.results_table import FAILED
 from conceptact.workers import each_in_processes
 
 OnDone = Callable[[CellOutcome], None]

@@ -20,10 +20,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from conceptact.atomic import atomic_write_bytes
-from conceptact.experiments.results_table import OK, ResultsTable
-from conceptact.experiments.sweep import SWEEP_FILE, as_saved, protocol_conflict, saved_sweep
-from conceptact.experiments.sweep_config import SweepConfig
-from conceptact.experiments.sweep_lock import holding
+from conceptact.experiments.sweep.config import SweepConfig
+from conceptact.experiments.sweep.lock import holding
+from conceptact.experiments.sweep.protocol import SWEEP_FILE, as_saved, protocol_conflict, saved_sweep
+from conceptact.experiments.sweep.results_table import OK, ResultsTable
 
 SUPERSEDED_DIR = "superseded"
 

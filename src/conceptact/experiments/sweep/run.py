@@ -2,7 +2,7 @@
 
 A sweep directory::
 
-    sweep.json          the sweep as resolved when it started (its protocol is kept: see sweep_config)
+    sweep.json          the sweep as resolved when it started (its protocol is kept: see protocol.py)
     results.parquet     one row per evaluation of each finished cell, one per failed cell (results_table)
     datasets/<task>/    the demonstrations, collected once (or the paths the sweep file names)
     runs/<task>/<method>/f<fraction>/s<seed>/   each cell's training run (config, metrics, checkpoints,
@@ -11,26 +11,23 @@ A sweep directory::
 
 Rerunning the same command skips cells the table holds as finished, resumes a cell that was interrupted
 from its last checkpoint (checkpoints are written at every evaluation, only the newest kept), and retries
-cells recorded as failed. One driver at a time: a second on the same directory is refused (``sweep_lock``).
+cells recorded as failed. One driver at a time: a second on the same directory is refused (``lock.py``).
 ``methods``/``tasks`` run part of the grid now (what no open question can change first, say); the protocol
 is the whole sweep's either way, and a later run without them does the rest.
 """
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from conceptact.atomic import atomic_write_bytes
-from conceptact.experiments.results_table import FAILED, OK, ResultsTable
-from conceptact.experiments.sweep_cell import CellJob, CellOutcome
-from conceptact.experiments.sweep_config import GRID_FIELDS, Cell, SweepConfig, protocol, sorting_rule
-from conceptact.experiments.sweep_lock import holding
-
-SWEEP_FILE = "sweep.json"
+from conceptact.experiments.sweep.cell import CellJob, CellOutcome
+from conceptact.experiments.sweep.config import Cell, SweepConfig
+from conceptact.experiments.sweep.lock import holding
+from conceptact.experiments.sweep.protocol import record_sweep
+from conceptact.experiments.sweep.results_table import FAILED, OK, ResultsTable
 
 
 @dataclass
@@ -119,85 +116,6 @@ def _wanted(sweep: SweepConfig, methods: Sequence[str] | None, tasks: Sequence[s
     return lambda c: (methods is None or c.method.name in methods) and (tasks is None or c.task in tasks)
 
 
-def as_saved(sweep: SweepConfig) -> dict:
-    """The sweep as its ``sweep.json`` holds it (tuples as lists): comparable with a saved one."""
-    return json.loads(json.dumps(sweep.to_dict()))
-
-
-def record_sweep(sweep: SweepConfig, out: Path) -> None:
-    """Write ``sweep.json``; a directory started with another protocol is refused, naming what differs."""
-    path = out / SWEEP_FILE
-    current = as_saved(sweep)
-    saved = saved_sweep(path)
-    if saved is not None:
-        conflict = protocol_conflict(saved, current, out)
-        if conflict:
-            raise ValueError(conflict)
-        current = union_grid(saved, current)  # a grown grid (more seeds, methods) is the same study
-    atomic_write_bytes(path, json.dumps(current, indent=2).encode())
-
-
-def protocol_conflict(saved: dict, current: dict, out: Path) -> str | None:
-    """Why ``current`` (a sweep's dict) may not continue the directory ``out`` whose sweep.json is ``saved``;
-    None when it may.
-    """
-    path = out / SWEEP_FILE
-    if sorting_rule(saved) != sorting_rule(current):
-        return (
-            f"{out} holds a sweep run under the sorting rule {sorting_rule(saved)!r} ({path}); this sweep "
-            f"asks for {sorting_rule(current)!r}: its cells would mix two rules. Choose another --out, or "
-            f"set [eval] rule = {sorting_rule(saved)!r} to continue that study"
-        )
-    differ = differing_settings(saved, current)
-    if not differ:
-        return None
-    restart = ""
-    if differ == ["per_task"]:  # one task's own entry: that task alone can begin again
-        entries = saved.get("per_task") or {}, current.get("per_task") or {}
-        tasks = [t for t in saved.get("tasks", []) if entries[0].get(t, {}) != entries[1].get(t, {})]
-        restart = "".join(f", or begin {t} again with --restart-task {t} (the other tasks' cells kept)" for t in tasks)
-    return (
-        f"{out} holds a sweep run with other settings ({', '.join(differ)} differ from {path}); "
-        f"its results would not be comparable: choose another --out, or restore the sweep file{restart}"
-    )
-
-
-def differing_settings(saved: dict, current: dict) -> list[str]:
-    """The protocol's keys (sorting rule included) on which two sweeps' dicts differ: empty when the cells of
-    one may stand beside the other's. A grid that grew is the same study; a task's [per_task] entry counts
-    only for the tasks ``saved`` has run.
-    """
-    saved = {**saved, "eval": {**(saved.get("eval") or {}), "rule": sorting_rule(saved)}}  # legacy: explicit
-    current = {**current, "eval": {**(current.get("eval") or {}), "rule": sorting_rule(current)}}
-    ran = set(saved.get("tasks", []))
-    now = {**protocol(current), "per_task": {t: v for t, v in current.get("per_task", {}).items() if t in ran}}
-    before = protocol(saved)
-    before["per_task"] = {t: v for t, v in (saved.get("per_task") or {}).items() if t in ran}
-    return sorted(k for k in set(now) | set(before) if now.get(k) != before.get(k))
-
-
-def saved_sweep(path: Path) -> dict | None:
-    """A directory's sweep.json as a dict (None when it has none); unreadable JSON is an error naming it."""
-    if not path.is_file():
-        return None
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{path}: not valid JSON ({err})") from err
-
-
-def union_grid(saved: dict, current: dict) -> dict:
-    merged = dict(current)
-    merged["per_task"] = {**(saved.get("per_task") or {}), **current.get("per_task", {})}
-    for name in GRID_FIELDS:
-        keep = list(saved.get(name, []))
-        for item in current[name]:
-            if item not in keep:
-                keep.append(item)
-        merged[name] = keep
-    return merged
-
-
 def run_dir(out: Path, cell: Cell) -> Path:
     return out / "runs" / cell.id
 
@@ -247,7 +165,7 @@ def _dataset(sweep: SweepConfig, task: str, out: Path, progress: bool) -> Path:
         if not path.is_dir():
             raise FileNotFoundError(f"sweep [data.paths] {task} = {str(path)!r}: no dataset there")
         return path
-    from conceptact.experiments.collection import ensure_demonstrations
+    from conceptact.experiments.sweep.collection import ensure_demonstrations
 
     data, episodes = sweep.data, sweep.task_settings(task)["episodes_per_config"]
     return ensure_demonstrations(

@@ -20,10 +20,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from conceptact.atomic import atomic_write_bytes
-from conceptact.experiments.results_table import OK, RESULTS_FILE, ResultsTable
-from conceptact.experiments.sweep import SWEEP_FILE, differing_settings, saved_sweep, union_grid
-from conceptact.experiments.sweep_config import sorting_rule
-from conceptact.experiments.sweep_lock import holding
+from conceptact.experiments.sweep.lock import holding
+from conceptact.experiments.sweep.protocol import SWEEP_FILE, differing_settings, saved_sweep, sorting_rule, union_grid
+from conceptact.experiments.sweep.results_table import OK, RESULTS_FILE, ResultsTable
 from conceptact.run_layout import CONFIG_FILE, EVAL_FILE, EVALS_DIR, MACHINES_FILE, METRICS_FILE, eval_paths
 
 CELL_FILES = (CONFIG_FILE, EVAL_FILE, METRICS_FILE)  # and every periodic evaluation

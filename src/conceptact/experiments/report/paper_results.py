@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from conceptact.experiments.sweep_config import MethodSpec
+    from conceptact.experiments.sweep.config import MethodSpec
 
 BOTH = "both"  # the column over every task (the paper's "Both")
 

@@ -217,20 +217,6 @@ class SweepConfig:
             raise ValueError(f"{where}: {err}") from err
 
 
-def protocol(sweep: dict[str, Any]) -> dict[str, Any]:
-    """Of a sweep's dict: everything that decides how a cell trains and is scored (all but grid and name)."""
-    return {k: v for k, v in sweep.items() if k not in (*GRID_FIELDS, "name")}
-
-
-def sorting_rule(sweep: dict[str, Any]) -> str:
-    """The sorting rule a saved sweep.json ran under; files from before it was recorded ran under the default
-    of their day, ``formula``.
-    """
-    from conceptact.sim.sorting import LEGACY_RULE
-
-    return (sweep.get("eval") or {}).get("rule") or LEGACY_RULE
-
-
 @dataclass(frozen=True)
 class Cell:
     task: str

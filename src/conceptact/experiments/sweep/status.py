@@ -1,7 +1,7 @@
 """``conceptact sweep FILE --out DIR --status``: how far a sweep directory has come and what the rest should
 cost, read from what the directory holds (the results table, each run's metrics log and last checkpoint).
 It starts nothing and writes nothing, so it is safe beside a running sweep, and says whether one is running
-(``sweep_lock``).
+(``lock.py``).
 
 A cell is *finished* or *failed* as the table says, *started* when its run directory has logged a step (a
 rerun resumes it from its last checkpoint), else *not started*. The time left is estimated from the cost
@@ -20,10 +20,10 @@ import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from conceptact.experiments.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
-from conceptact.experiments.sweep import SWEEP_FILE, as_saved, protocol_conflict, saved_sweep
-from conceptact.experiments.sweep_config import SweepConfig
-from conceptact.experiments.sweep_lock import holder
+from conceptact.experiments.sweep.config import SweepConfig
+from conceptact.experiments.sweep.lock import holder
+from conceptact.experiments.sweep.protocol import SWEEP_FILE, as_saved, protocol_conflict, saved_sweep
+from conceptact.experiments.sweep.results_table import FAILED, OK, RESULTS_FILE, ResultsTable
 from conceptact.run_layout import METRICS_FILE, eval_paths, last_pointer
 
 FINISHED, STARTED, NOT_STARTED = "finished", "started", "not started"
