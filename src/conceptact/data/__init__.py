@@ -4,7 +4,7 @@ The names load on first use, so a command that only parses its arguments (``conc
 never imports torch or pyarrow.
 """
 
-import importlib
+from conceptact.lazy import lazy_names
 
 _LAZY = {
     "ConceptAnnotations": "conceptact.data.concepts_io",
@@ -15,11 +15,7 @@ _LAZY = {
     "LeRobotDatasetWriter": "conceptact.data.writer",
 }
 
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'conceptact.data' has no attribute {name!r}")
+__getattr__ = lazy_names(__name__, _LAZY)
 
 
 __all__ = list(_LAZY)

@@ -7,7 +7,7 @@ Usage::
     result.to_dict()   # what `conceptact eval` writes to eval.json
 """
 
-import importlib
+from conceptact.lazy import lazy_names
 
 _LAZY = {
     "EvalConfig": "conceptact.evaluation.config",
@@ -20,11 +20,7 @@ _LAZY = {
     "run_episode": "conceptact.evaluation.rollout",
 }
 
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_names(__name__, _LAZY)
 
 
 __all__ = sorted(_LAZY)

@@ -15,6 +15,7 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from conceptact.lazy import lazy_names  # noqa: E402
 from conceptact.sim.tasks import Configuration, Task, get_task, task_names  # noqa: E402
 
 _LAZY = {
@@ -25,13 +26,7 @@ _LAZY = {
     "run_episode": "conceptact.sim.demonstrator",
 }
 
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'conceptact.sim' has no attribute {name!r}")
+__getattr__ = lazy_names(__name__, _LAZY)
 
 
 ENV_IDS = {"sorting": "conceptact/Sorting-v0", "ordering": "conceptact/Ordering-v0"}

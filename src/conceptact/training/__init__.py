@@ -3,7 +3,7 @@
 The names load on first use, so ``conceptact train --help`` reads ``TrainConfig`` without importing torch.
 """
 
-import importlib
+from conceptact.lazy import lazy_names
 
 _LAZY = {
     "TrainConfig": "conceptact.training.config",
@@ -13,11 +13,7 @@ _LAZY = {
     "train": "conceptact.training.trainer",
 }
 
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_names(__name__, _LAZY)
 
 
 __all__ = sorted(_LAZY)
