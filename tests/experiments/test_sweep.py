@@ -11,10 +11,10 @@ from pathlib import Path
 import pytest
 
 from conceptact.cli.main import main
-from conceptact.experiments.sweep.run import cell_job, run_sweep
 from conceptact.experiments.sweep.config import PAPER_FRACTIONS, PAPER_SEEDS, SweepConfig, load_sweep, shipped_sweeps
 from conceptact.experiments.sweep.executors import LocalExecutor, RayExecutor
 from conceptact.experiments.sweep.results_table import FAILED, OK, ResultsTable
+from conceptact.experiments.sweep.run import cell_job, run_sweep
 from conceptact.testing import TINY_POLICY
 from conceptact.training import train
 from conceptact.training.logger import read_metrics
