@@ -100,7 +100,6 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from conceptact.evaluation import EvalConfig, evaluate_policy
-    from conceptact.evaluation.rollout import check_can_intervene
     from conceptact.policies import load_policy
     from conceptact.policies.common.interventions import parse_interventions
     from conceptact.training.checkpoint import resolve_policy_dir
@@ -123,7 +122,6 @@ def run(args) -> int:
         interventions=interventions,
     )
     policy = load_policy(args.checkpoint, map_location=_device(args.device))
-    check_can_intervene(policy, interventions)  # a method without a concept pathway, a value not in the schema
     result = evaluate_policy(policy, config, progress=not args.no_progress and not args.json)
     report = result.to_dict()
     report["settings"]["checkpoint"] = str(args.checkpoint)

@@ -186,9 +186,9 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
                 step_start = time.perf_counter()
                 policy.training_step = step  # steps done before this update: a λ schedule reads it
                 batch = next(batches)
-                signal = concept_signal_due(cfg, policy, step + 1) and measure_concept_signal(policy, batch)
+                signal = measure_concept_signal(policy, batch) if concept_signal_due(cfg, policy, step + 1) else None
                 metrics = train_step(model, policy, optimizer, scheduler, batch, cfg, device)
-                if signal is not False:
+                if signal is not None:  # measured before the update, on this step's batch
                     metrics["concept_signal"] = signal
                 if ema is not None:
                     ema.update(policy)
