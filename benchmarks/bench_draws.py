@@ -27,6 +27,7 @@ import sys
 import time
 from pathlib import Path
 
+STOPPED = "stopped.json"  # written in a lever's directory when the stopping rule ends it
 METRICS = (("grasp_rate", "grasp", "{:.0%}"), ("success_rate", "success", "{:.0%}"), ("mean_score", "score", "{:.2f}"))
 
 
@@ -43,6 +44,11 @@ def parse() -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--workers", type=int, default=None, help="jobs side by side (default: one per core)")
     p.add_argument("--out", type=Path, default=Path("outputs/draws"))
     p.add_argument("--table", type=Path, default=None, metavar="OUT", help="print the table of OUT and exit")
+    p.add_argument(
+        "--stop-rule",
+        action="store_true",
+        help="seed by seed; stop the lever once it cannot win (docs/learning.md, 'Order and stopping')",
+    )
     args, overrides = p.parse_known_args()
     if args.table is None and (not args.dataset or not args.label):
         p.error("--dataset and --label are required (or --table OUT)")
@@ -158,6 +164,8 @@ def table(out: Path, part: str = "train_configs") -> str:
     ]
     for (label, method), records in groups.items():
         records.sort(key=lambda r: r["seed"])
+        if (out / label / STOPPED).exists():
+            label = f"{label} (stopped)"
         cells = [spread([r[part][key] for r in records], fmt) for key, _, fmt in METRICS]
         mm = [r[part]["median_closing_error_mm"] for r in records if r[part]["median_closing_error_mm"] is not None]
         draws = ", ".join(f"{r['seed']}: {r[part]['grasp_rate']:.0%} {r[part]['success_rate']:.0%}" for r in records)
@@ -171,6 +179,42 @@ def table(out: Path, part: str = "train_configs") -> str:
     return "\n".join(rows)
 
 
+def lowest_grasp(records: list[dict], part: str = "train_configs") -> float:
+    """A recipe's figure on the protocol's first criterion: the lowest grasp over its draws, worse method's."""
+    return min(r[part]["grasp_rate"] for r in records)
+
+
+def best_complete(out: Path, seeds: list[int], methods: list[str], but: str) -> tuple[str, float] | None:
+    """The completed recipe (every seed × method recorded, not stopped) with the highest lowest grasp."""
+    by_label: dict[str, list[dict]] = {}
+    for r in read_records(out):
+        by_label.setdefault(r["label"], []).append(r)
+    best = None
+    for label, records in by_label.items():
+        done = {(r["seed"], r["method"]) for r in records}
+        if label == but or (out / label / STOPPED).exists() or not all((s, m) in done for s in seeds for m in methods):
+            continue
+        low = lowest_grasp(records)
+        if best is None or low > best[1]:
+            best = (label, low)
+    return best
+
+
+def should_stop(out: Path, label: str, seeds: list[int], methods: list[str], target: float = 0.9) -> str | None:
+    """Why the lever LABEL is stopped now (its running lowest grasp can no longer win), or None to go on."""
+    records = [r for r in read_records(out) if r["label"] == label]
+    if not records:
+        return None
+    low = lowest_grasp(records)
+    best = best_complete(out, seeds, methods, but=label)
+    if low >= target or best is None or low >= best[1]:
+        return None
+    return (
+        f"after {len(records) // len(methods)} draws its lowest grasp is {low:.0%}: below the {target:.0%} target "
+        f"and below {best[0]}'s {best[1]:.0%}"
+    )
+
+
 def main() -> None:
     args, overrides = parse()
     if args.table is not None:
@@ -179,6 +223,7 @@ def main() -> None:
             print("\nHeld-out configurations (the chosen recipe only):\n")
             print(table(args.table, "held_out"))
         return
+    from conceptact.atomic import atomic_write_bytes
     from conceptact.training import TrainConfig, apply_overrides
     from conceptact.workers import each_in_processes, worker_count
 
@@ -207,13 +252,19 @@ def main() -> None:
                     "result": str(result),
                 }
             )
-    workers = worker_count(len(specs), args.workers)
-    if workers > 1:
-        for _ in each_in_processes(job, specs, workers):
-            pass
-    else:
-        for spec in specs:
-            job(spec)
+    batches = [[s for s in specs if s["seed"] == seed] for seed in args.seeds] if args.stop_rule else [specs]
+    for batch in batches:
+        if args.stop_rule and (why := should_stop(args.out, args.label, args.seeds, args.methods)):
+            atomic_write_bytes(root / STOPPED, json.dumps({"why": why}).encode())
+            print(f"[{args.label}] stopped: {why}", flush=True)
+            break
+        workers = worker_count(len(batch), args.workers)
+        if workers > 1:
+            for _ in each_in_processes(job, batch, workers):
+                pass
+        else:
+            for spec in batch:
+                job(spec)
     print(table(args.out))
 
 

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Every draw (issue 47): the baseline, then each lever alone in the protocol's order, with its stopping rule
+# (docs/learning.md, "Every draw"). Resumable: recorded draws are skipped, a stopped lever stays stopped.
+#
+#   benchmarks/draws_levers.sh [OUT]          # OUT defaults to outputs/draws
+#
+# Long runs go from a snapshot of the tree, so that editing the checkout cannot reach a running worker:
+#   git worktree add --detach ../snap HEAD && SNAP=../snap nice -n 10 benchmarks/draws_levers.sh
+set -euo pipefail
+OUT=${1:-outputs/draws}
+SNAP=${SNAP:-.}
+PY=${PYTHON:-.venv/bin/python}
+export PYTHONPATH="$SNAP/src${PYTHONPATH:+:$PYTHONPATH}" MUJOCO_GL=${MUJOCO_GL:-egl}
+DRAWS=("$PY" "$SNAP/benchmarks/bench_draws.py" --seeds 0 1 2 3 4 --out "$OUT")
+
+data() {  # the demo's data (seed 0, three episodes per training configuration) at a demonstrator noise
+  local dir=outputs/demo_data
+  if [ -n "${1:-}" ]; then dir=outputs/demo_noise$1; fi
+  if [ ! -f "$dir/meta/info.json" ]; then
+    "$PY" -m conceptact.cli.main collect --task sorting --split train --episodes-per-config 3 --seed 0 \
+      --out "$dir" ${1:+--noise "$1"} >&2
+  fi
+  echo "$dir"
+}
+
+"${DRAWS[@]}" --dataset "$(data)" --label cpu
+"${DRAWS[@]}" --stop-rule --dataset "$(data 1)" --label noise1
+"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label ema0.999 --train.ema_decay=0.999
+"${DRAWS[@]}" --stop-rule --dataset "$(data 2)" --label noise2
+"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label shift4 --policy.image_shift=4
+"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label shift8 --policy.image_shift=8
+"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label steps7500 --steps 7500
+"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label batch12 --train.batch_size=12
