@@ -67,7 +67,72 @@ def test_the_options_are_checked_and_old_configs_load_as_before():
     config = tiny_config("conceptact")
     saved = config.to_dict()
     new = {"concept_embedding_init", "concept_embedding_std", "concept_query_position", "concept_pool"}
+    new |= {"concept_arrangement"}
     assert new <= set(saved)
     old = type(config).from_dict({k: v for k, v in saved.items() if k not in new})  # written before the levers
     assert dataclasses.asdict(old) == dataclasses.asdict(config)
     assert (old.concept_embedding_init, old.concept_query_position, old.concept_pool) == ("xavier", False, "all")
+    assert old.concept_arrangement == "after"
+
+
+def test_the_beside_arrangement_is_the_hand_computed_layer():
+    """One post-norm layer by hand: self-attention beside the pooled, broadcast class features (the fork's)."""
+    policy = _built(concept_arrangement="beside", concept_query_position=True).eval()
+    layer = policy.model.concept_layer
+    x, pos = torch.randn(2, 10, 32), torch.randn(2, 10, 32)
+    q = x + pos
+    attended = layer.self_attn(q, q, x)
+    features, attention = [], []
+    for cls in layer.classes:
+        k, v = cls.k(cls.embeddings), cls.v(cls.embeddings)
+        a = torch.softmax(cls.q(q) @ k.T / 32**0.5, dim=-1)  # the queries carry the positions
+        attention.append(a)
+        features.append(cls.out(a @ v)[:, 2:6].mean(1))  # pooled over the named tokens only
+    summary = layer.combine(torch.cat(features, -1))[:, None].expand(-1, 10, -1)
+    h = layer.norm1(x + torch.relu(layer.proj(torch.cat([attended, summary], -1))))
+    expected = layer.norm2(h + layer.ff(h))
+    y, got = layer(x, pos, slice(2, 6))
+    torch.testing.assert_close(y, expected)
+    for a, b in zip(got, attention):
+        torch.testing.assert_close(a, b)
+
+
+def test_beside_trains_every_concept_component_and_its_concepts_reach_the_chunk():
+    policy = _built(concept_arrangement="beside")
+    assert not hasattr(policy.model.concept_layer, "base")  # the layer is its own encoder layer
+    loss, _ = policy(synthetic_batch(policy.config, schema=SCHEMA))
+    loss.backward()
+    layer = policy.model.concept_layer
+    for name, p in layer.named_parameters():
+        assert p.grad is not None and p.grad.abs().sum() > 0, f"{name} gets no gradient"
+    policy.eval()
+    obs = _obs(synthetic_batch(policy.config, batch_size=2))
+    base = policy.predict_chunk(obs)
+    policy.intervene({"target": "A"})
+    forced_a = policy.predict_chunk(obs)
+    policy.intervene({"target": "B"})
+    forced_b = policy.predict_chunk(obs)
+    policy.intervene({})
+    torch.testing.assert_close(policy.predict_chunk(obs), base)
+    assert (forced_a - forced_b).abs().max() > 1e-4  # the broadcast summary carries the forced value
+
+
+def test_beside_with_the_identity_init_starts_with_its_concept_half_closed():
+    policy = _built(concept_arrangement="beside", concept_proj_init="identity").eval()
+    weight = policy.model.concept_layer.proj.weight  # (D, 2D)
+    torch.testing.assert_close(weight[:, :32], torch.eye(32))
+    assert not weight[:, 32:].any()
+    obs = _obs(synthetic_batch(policy.config, batch_size=2))
+    policy.intervene({"target": "A"})
+    forced_a = policy.predict_chunk(obs)
+    policy.intervene({"target": "B"})
+    torch.testing.assert_close(policy.predict_chunk(obs), forced_a)  # no concept reaches the actions yet
+
+
+def test_beside_is_checked_and_has_no_trunk_parameter_in_its_layer():
+    with pytest.raises(ValueError, match="concept_arrangement='side'"):
+        tiny_config("conceptact", concept_arrangement="side")
+    policy = _built(concept_arrangement="beside")
+    names = {n for n, p in policy.named_parameters() if any(p is q for q in policy.trunk_parameters())}
+    assert names and not any(n.startswith("model.concept_layer.") for n in names)
+    assert policy.concept_signal(synthetic_batch(policy.config, schema=SCHEMA)) > 0

@@ -49,6 +49,12 @@ class ConceptACTConfig(ConceptConfigMixin, ACTConfig):
     # Which tokens' attention is mean-pooled into the concept prediction ĉ_j: `all`, the `scene` camera's
     # feature-map tokens (the wrist camera cannot see most zones), or the `first` (latent) token alone.
     concept_pool: Literal["all", "scene", "first"] = "all"
+    # Where the concept pathway sits in the last encoder layer. `after`: a standard layer, then per-class
+    # attention whose outputs join each token through W_proj (paper §3.2, as described). `beside`: the authors'
+    # public fork, the pathway beside the layer's self-attention and each class's pooled features broadcast
+    # to every token (modeling_conceptact.BesideConceptEncoderLayer; the fork also sets
+    # `concept_query_position`). There `concept_proj_init="identity"` starts the concept half of W at zero.
+    concept_arrangement: Literal["after", "beside"] = "after"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -68,6 +74,8 @@ class ConceptACTConfig(ConceptConfigMixin, ACTConfig):
             raise ValueError(f"{name}.concept_pool={self.concept_pool!r}: expected 'all', 'scene' or 'first'")
         if self.concept_pool == "scene" and "scene" not in self.cameras:
             raise ValueError(f"{name}.concept_pool='scene': no camera named 'scene' among {list(self.cameras)}")
+        if self.concept_arrangement not in ("after", "beside"):
+            raise ValueError(f"{name}.concept_arrangement={self.concept_arrangement!r}: expected 'after' or 'beside'")
         if self.concept_proj_init not in ("xavier", "identity"):
             raise ValueError(
                 f"{type(self).__name__}.concept_proj_init={self.concept_proj_init!r}: expected 'xavier' or 'identity'"

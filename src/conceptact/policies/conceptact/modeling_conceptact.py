@@ -13,8 +13,9 @@ from torch import Tensor, nn
 
 from conceptact.policies.act.modeling_act import ACT, ACTOutput
 from conceptact.policies.common.concept_policy import ConceptPolicy
+from conceptact.policies.common.dropout import Dropout
 from conceptact.policies.common.interventions import check_interventions, forced_attention
-from conceptact.policies.common.transformer import Encoder, EncoderLayer
+from conceptact.policies.common.transformer import Attention, Encoder, EncoderLayer, FeedForward
 from conceptact.policies.conceptact.configuration_conceptact import ConceptACTConfig
 
 
@@ -60,7 +61,8 @@ class ConceptACTPolicy(ConceptPolicy):
 
 
 class ConceptACT(ACT):
-    """ACT with ``n_encoder_layers − 1`` standard layers followed by a ``ConceptEncoderLayer``.
+    """ACT with ``n_encoder_layers − 1`` standard layers followed by a ``ConceptEncoderLayer`` (with
+    ``concept_arrangement="beside"``, a ``BesideConceptEncoderLayer`` in its place).
 
     ::
 
@@ -70,9 +72,21 @@ class ConceptACT(ACT):
 
     def _build_encoder(self) -> nn.Module:
         c = self.config
-        self.concept_layer = ConceptEncoderLayer(
-            self._layer(), c.dim_model, c.schema.sizes, query_position=c.concept_query_position
-        )
+        if c.concept_arrangement == "beside":
+            self.concept_layer = BesideConceptEncoderLayer(
+                c.dim_model,
+                c.n_heads,
+                c.dim_feedforward,
+                c.dropout,
+                c.feedforward_activation,
+                c.pre_norm,
+                c.schema.sizes,
+                query_position=c.concept_query_position,
+            )
+        else:
+            self.concept_layer = ConceptEncoderLayer(
+                self._layer(), c.dim_model, c.schema.sizes, query_position=c.concept_query_position
+            )
         # Pre-norm stacks end with a LayerNorm; the concept layer is the stack's last layer, so that norm
         # belongs after it (on the memory the decoder reads), not between the standard layers and it.
         self.memory_norm = nn.LayerNorm(c.dim_model) if c.pre_norm else nn.Identity()
@@ -90,15 +104,16 @@ class ConceptACT(ACT):
             proj, D = self.concept_layer.proj, self.config.dim_model
             with torch.no_grad():
                 proj.weight.zero_()
-                proj.weight[:, :D].copy_(torch.eye(D))  # (D, (K+1)·D): Y = X at the start
+                # after: (D, (K+1)·D), Y = X at the start; beside: (D, 2·D), the concept half closed.
+                proj.weight[:, :D].copy_(torch.eye(D))
                 proj.bias.zero_()
 
     def encode(self, tokens: Tensor, pos: Tensor, want_concepts: bool) -> tuple[Tensor, dict[str, list[Tensor]]]:
         x = self.encoder(tokens, pos=pos)
-        y, attention = self.concept_layer(x, pos)  # (B, S, D), K × (B, S, C_j)
+        pooled = self._pooled_tokens(x.shape[1])
+        y, attention = self.concept_layer(x, pos, pooled)  # (B, S, D), K × (B, S, C_j)
         # Pooling is what the concept loss supervises; it costs nothing next to the layer itself.
-        tokens = self._pooled_tokens(x.shape[1])
-        return self.memory_norm(y), {"probs": [a[:, tokens].mean(dim=1) for a in attention]}
+        return self.memory_norm(y), {"probs": [a[:, pooled].mean(dim=1) for a in attention]}
 
     def _pooled_tokens(self, n_tokens: int) -> slice:
         """The tokens whose attention ``concept_pool`` averages: [latent, state, camera 0's h·w, camera 1's…]."""
@@ -128,7 +143,8 @@ class ConceptEncoderLayer(nn.Module):
         self.proj = nn.Linear(dim * (len(class_sizes) + 1), dim)
         self.query_position = query_position  # the concept queries see the tokens' positions
 
-    def forward(self, x: Tensor, pos: Tensor | None = None) -> tuple[Tensor, list[Tensor]]:
+    def forward(self, x: Tensor, pos: Tensor | None = None, pooled: slice = slice(None)) -> tuple[Tensor, list[Tensor]]:
+        # ``pooled``: the tokens the concept prediction averages (ConceptACT._pooled_tokens); unused here.
         x = self.base(x, pos=pos)  # (B, S, D)
         queries = x + pos if self.query_position and pos is not None else x
         outputs, attention = [x], []
@@ -137,6 +153,59 @@ class ConceptEncoderLayer(nn.Module):
             outputs.append(o)
             attention.append(a)
         return self.proj(torch.cat(outputs, dim=-1)), attention  # (B, S, (K+1)·D) → (B, S, D)
+
+
+class BesideConceptEncoderLayer(nn.Module):
+    """The authors' arrangement (``concept_arrangement="beside"``, from their public LeRobot fork): one encoder
+    layer whose concept pathway runs beside its self-attention instead of after it.
+
+    With H the layer's input (normed first when pre-norm) and Q = H + pos: A = SelfAttn(Q, Q, H); per class
+    o^(j) = W_O (α^(j) V) as in ``ConceptEncoderLayer``, α^(j) queried from H (from Q with
+    ``query_position``, as the fork does); its pooled p_j = mean of o^(j)
+    over the pooled tokens (B, D), so the features are what the supervised ĉ_j reads. c = ReLU(LN(W_c [p_1;
+    …; p_K])) is broadcast to every token, then X + act(W_proj [A; c]) and the feed-forward, each with
+    residual and LayerNorm as in ``EncoderLayer``. Every token sees the same concept summary.
+    """
+
+    def __init__(
+        self,
+        dim: int,
+        n_heads: int,
+        ff_dim: int,
+        dropout: float,
+        activation: str,
+        pre_norm: bool,
+        class_sizes: list[int],
+        query_position: bool = False,
+    ):
+        super().__init__()
+        self.query_position = query_position  # the concept queries see the positions (self-attention always does)
+        self.self_attn = Attention(dim, n_heads, dropout)
+        self.classes = nn.ModuleList(ClassConceptAttention(dim, n) for n in class_sizes)
+        self.combine = nn.Sequential(nn.Linear(dim * len(class_sizes), dim), nn.LayerNorm(dim), nn.ReLU())
+        self.proj = nn.Linear(2 * dim, dim)
+        self.activation = nn.GELU() if activation == "gelu" else nn.ReLU()
+        self.ff = FeedForward(dim, ff_dim, dropout, activation)
+        self.norm1, self.norm2 = nn.LayerNorm(dim), nn.LayerNorm(dim)
+        self.dropout1, self.dropout2 = Dropout(dropout), Dropout(dropout)
+        self.pre_norm = pre_norm
+
+    def forward(self, x: Tensor, pos: Tensor | None = None, pooled: slice = slice(None)) -> tuple[Tensor, list[Tensor]]:
+        h = self.norm1(x) if self.pre_norm else x  # (B, S, D)
+        q = h if pos is None else h + pos
+        attended = self.self_attn(q, q, h)  # (B, S, D)
+        features, attention = [], []
+        for cls in self.classes:
+            o, a = cls(h, q if self.query_position else h)  # (B, S, D), (B, S, C_j)
+            features.append(o[:, pooled].mean(dim=1))  # (B, D)
+            attention.append(a)
+        summary = self.combine(torch.cat(features, dim=-1))[:, None].expand_as(attended)  # (B, S, D)
+        x = x + self.dropout1(self.activation(self.proj(torch.cat([attended, summary], dim=-1))))
+        if not self.pre_norm:
+            x = self.norm1(x)
+        h = self.norm2(x) if self.pre_norm else x
+        x = x + self.dropout2(self.ff(h))
+        return (x if self.pre_norm else self.norm2(x)), attention
 
 
 class ClassConceptAttention(nn.Module):
