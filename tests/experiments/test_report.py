@@ -616,3 +616,43 @@ def test_the_machines_a_cell_trained_on_are_listed_in_order(tmp_path):
     }
     md = (root / "report" / "report.md").read_text()
     assert "| sorting/act/f1.00/s0 | 0.50 | 0.50 | — | AMD EPYC (AVX2) → Intel Xeon (AMX) |" in md
+
+
+def test_concept_learning_is_the_window_mean_of_the_training_batch_accuracy(tmp_path):
+    """metrics.jsonl's concept_acc/CLASS averaged within the 20 windows of the task's steps, per seed, with
+    the mean over classes and chance from the run's schema; a concept cell without the file is listed.
+    """
+    root = make_sweep(
+        tmp_path,
+        lambda *a: 0.5,
+        tasks=("sorting",),
+        methods=(("conceptact", "conceptact"), ("heads", "conceptact-heads"), ("act", "act")),
+        fractions=(1.0,),
+        seeds=(0, 1),
+    )
+    schema = [{"name": "color", "values": ["red", "green"]}, {"name": "shape", "values": ["a", "b", "c", "d"]}]
+    for method, seed in itertools.product(("conceptact", "act"), (0, 1)):
+        run = root / "runs" / cell_id("sorting", method, 1.0, seed)
+        run.mkdir(parents=True, exist_ok=True)
+        (run / "config.json").write_text(json.dumps({"policy": {"concept_schema": schema}}))
+        lines = [{"step": s, "split": "train", "loss": 1.0} for s in (50, 100, 2000)]
+        if method == "conceptact":  # windows of 2000 / 20 = 100 steps: 50 and 100 share the first
+            lines[0].update({"concept_acc/color": 0.2 + seed, "concept_acc/shape": 0.4})
+            lines[1].update({"concept_acc/color": 0.4 + seed, "concept_acc/shape": 0.6})
+            lines[2].update({"concept_acc/color": 1.0, "concept_acc/shape": 0.5})
+            lines.append({"step": 2000, "split": "val", "concept_acc/color": 0.0})  # validation: not read
+        (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in lines))
+    report = write_report(root, reps=50)
+    learned = report["concept_learning"]["sorting"]
+    assert learned["chance"] == pytest.approx((1 / 2 + 1 / 4) / 2)
+    assert list(learned["methods"]) == ["conceptact"]  # ACT logs no concept accuracy
+    curves = learned["methods"]["conceptact"]
+    assert curves["color"] == {"100": [pytest.approx(0.3), pytest.approx(1.3)], "2000": [1.0, 1.0]}
+    assert curves["shape"]["100"] == [pytest.approx(0.5)] * 2
+    assert curves["mean"]["100"] == [pytest.approx(0.4), pytest.approx(0.9)]
+    assert curves["mean"]["2000"] == [pytest.approx(0.75)] * 2
+    missing = [e for e in report["excluded"] if e["view"] == "concept_learning"]
+    assert {e["cell"] for e in missing} == {cell_id("sorting", "heads", 1.0, s) for s in (0, 1)}
+    assert all("metrics.jsonl unreadable" in e["reason"] for e in missing)
+    assert "concept_learning_sorting.png" in report["plots"]
+    assert (root / "report" / "concept_learning_sorting.png").read_bytes().startswith(PNG_MAGIC)

@@ -28,6 +28,7 @@ from pathlib import Path
 from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments.report import plots as report_plots
 from conceptact.experiments.report.aggregate_tables import _METRIC_LABELS
+from conceptact.experiments.report.concept_learning import concept_learning
 from conceptact.experiments.report.estimates import (
     _strata_summary,
     comparison_pairs,
@@ -70,6 +71,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
     evals = final_evals(sweep_dir, rows)  # each finished cell's eval.json, read once
     accuracy, missing_evals = concept_accuracy(evals, tasks, methods)
     objects, objects_pooled, missing_objects = per_object_results(evals, tasks, methods)
+    learned, missing_metrics = concept_learning(sweep_dir, rows, tasks, list(methods), learning_fraction)
     failed = failed_cells(rows)
     pairs = comparison_pairs(methods)
     report = {
@@ -82,6 +84,7 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
         **metric_estimates(learning, **settings),
         "sample_efficiency": metric_estimates(sample, **settings),
         "concept_accuracy": accuracy,
+        "concept_learning": learned,
         "per_object": objects,
         "per_object_pooled": objects_pooled,
         "strata": {
@@ -99,7 +102,8 @@ def write_report(sweep_dir: str | Path, reps: int = 2000, confidence: float = 0.
             tasks,
         )
         + missing_evals
-        + missing_objects,
+        + missing_objects
+        + missing_metrics,
         "failed_cells": failed,
         "cost": cell_costs(rows, tasks, list(methods)),
         "mean_scores": mean_scores(rows, tasks, list(methods)),
@@ -136,6 +140,9 @@ def _plots(report: dict, rows: list[dict], learning_fraction: dict[str, float], 
         val = _curves(methods, at, "step", "val_loss")
         fraction = learning_fraction[task]
         paths.append(report_plots.plot_learning(score, val, task, fraction, out / f"learning_{task}.png"))
+        if report["concept_learning"].get(task, {}).get("methods"):
+            learned = report["concept_learning"][task]
+            paths.append(report_plots.plot_concept_learning(learned, task, out / f"concept_learning_{task}.png"))
     key = BOTH if BOTH in report["optimality_gap"] else report["tasks"][0]
     if report["optimality_gap"].get(key):
         panels = {label: report[name][key] for name, label in _METRIC_LABELS.items()}

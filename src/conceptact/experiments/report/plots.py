@@ -7,6 +7,7 @@ PNG when ``conceptact report`` is rerun over an existing report.
 from __future__ import annotations
 
 import io
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -90,6 +91,42 @@ def plot_interval_estimates(estimates: Mapping[str, Mapping[str, dict]], title: 
         ax.set_title(label)
         ax.grid(axis="x", alpha=0.3)
     fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_concept_learning(task_curves: Mapping[str, object], task: str, path: Path, columns: int = 4) -> Path:
+    """Training-batch concept accuracy against step, one panel for the mean over classes then one per class;
+    mean ± std over seeds per method, chance (the mean of 1 / values) dashed on the mean panel.
+
+    ``task_curves`` is one task of ``concept_learning``'s output: ``{"chance": c, "methods": {method: {curve:
+    {step: [per seed]}}}}``.
+    """
+    methods = task_curves["methods"]
+    names = sorted({c for curves in methods.values() for c in curves if c != "mean"})
+    panels = ["mean", *names]
+    rows = math.ceil(len(panels) / columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(3.2 * columns, 2.6 * rows), squeeze=False, sharex=True)
+    for ax, curve in zip(axes.flat, panels):
+        for i, (method, curves) in enumerate(methods.items()):
+            by_step = {int(k): v for k, v in curves.get(curve, {}).items()}
+            if not by_step:
+                continue
+            x, values = _sorted(by_step)
+            mu, sd = np.array([np.mean(v) for v in values]), np.array([np.std(v) for v in values])
+            ax.plot(x, mu, color=f"C{i}", label=method)
+            ax.fill_between(x, mu - sd, mu + sd, color=f"C{i}", alpha=0.2)
+        if curve == "mean" and task_curves.get("chance") is not None:
+            ax.axhline(task_curves["chance"], color="k", linestyle="--", linewidth=1, label="chance")
+        ax.set_title("mean over classes" if curve == "mean" else curve, fontsize=9)
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(panels) :]:
+        ax.axis("off")
+    for ax in axes[-1]:
+        ax.set_xlabel("step")
+    axes[0][0].set_ylabel("training-batch accuracy")
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle(f"{task}: concept learning (mean ± std over seeds)")
     return _save(fig, path)
 
 
