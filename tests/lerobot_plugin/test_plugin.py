@@ -511,3 +511,56 @@ def test_lerobot_eval_scores_lerobots_own_act_trained_on_a_collected_dataset(dat
     (scored,) = info["per_task"]
     assert len(scored["metrics"]["max_rewards"]) == 3 and info["overall"]["n_episodes"] == 3
     assert all(0 <= r <= 3 for r in scored["metrics"]["max_rewards"]) and "pc_success" in info["overall"]
+
+
+GUIDE = Path(__file__).resolve().parents[2] / "docs" / "lerobot.md"
+
+
+def guide_command(program: str) -> list[str]:
+    """The arguments of docs/lerobot.md's ``program`` command, as a shell would split them."""
+    import shlex
+
+    blocks = re.findall(r"^```\n(.*?)^```", GUIDE.read_text(), flags=re.S | re.M)
+    (command,) = [b.replace("\\\n", " ") for b in blocks if b.lstrip().startswith(program)]
+    words = shlex.split(command)
+    assert words[0] == program
+    return words[1:]
+
+
+def parse_as_lerobot(main, args: list[str], monkeypatch):
+    """The config LeRobot's own ``@parser.wrap()`` builds from ``args``, as the command line would, without
+    running the command (no arm, no camera).
+    """
+    from lerobot.configs import parser
+
+    config_class = next(iter(main.__annotations__.values()))
+
+    def keep(cfg: config_class):  # the wrapper reads this annotation, as on the real function
+        return cfg
+
+    monkeypatch.setattr(sys, "argv", [main.__name__, *args])
+    return parser.wrap()(keep)()
+
+
+def test_the_guides_lerobot_record_command_parses_as_lerobot_would(monkeypatch):
+    from lerobot.scripts.lerobot_record import record
+
+    cfg = parse_as_lerobot(record, guide_command("lerobot-record"), monkeypatch)
+    assert cfg.robot.type == "so100_follower" and cfg.teleop.type == "so100_leader"
+    assert set(cfg.robot.cameras) == {"scene", "wrist"}  # the camera keys the policy is trained on
+    assert cfg.dataset.root == "data/sorting" and cfg.dataset.push_to_hub is False
+
+
+def test_the_guides_lerobot_rollout_command_loads_the_trained_policy_and_its_interventions(trained, monkeypatch):
+    from lerobot.scripts.lerobot_rollout import rollout
+
+    model = trained[0] / "checkpoints" / "last" / "pretrained_model"
+    args = guide_command("lerobot-rollout")
+    (path,) = [a for a in args if a.startswith("--policy.path=")]
+    assert path == "--policy.path=outputs/conceptact/checkpoints/last/pretrained_model"  # lerobot-train's output_dir
+    args = [f"--policy.path={model}" if a == path else a for a in args]
+    cfg = parse_as_lerobot(rollout, args, monkeypatch)
+    assert cfg.policy.type == "conceptact" and cfg.strategy.type == "base" and cfg.duration == 60
+    assert set(cfg.robot.cameras) == {"scene", "wrist"}
+    steered = parse_as_lerobot(rollout, [*args, '--policy.interventions={"target": "B"}'], monkeypatch)
+    assert steered.policy.interventions == {"target": "B"}  # the guide's way to steer the arm
