@@ -114,11 +114,7 @@ def job(spec: dict) -> dict:
     }
     for name, ecfg in parts.items():
         result = evaluate_policy(policy, ecfg, progress=False)
-        record[name] = {
-            **result.summary(),
-            "concept_accuracy": result.concept_accuracy(),
-            "per_object": result.per_object(),
-        }
+        record[name] = result.record()
     path = Path(spec["result"])
     atomic_write_bytes(path, json.dumps(record, indent=2).encode())
     tc = record["train_configs"]

@@ -158,11 +158,6 @@ def final_evaluation(policy, args) -> tuple:
     return held, seen
 
 
-def record(result) -> dict:
-    """What results.jsonl keeps of one final evaluation: headline, first-query concepts, per-object table."""
-    return {**result.summary(), "concept_accuracy": result.concept_accuracy(), "per_object": result.per_object()}
-
-
 def train_run(args, overrides: list[str], run_root: Path) -> tuple[float, int, float]:
     """Calibrate, then train into RUN_ROOT/run with periodic held-out evaluations: (s/step, steps, wall s)."""
     seconds = step_time(args, overrides, run_root)
@@ -231,8 +226,8 @@ def main() -> None:
         "temporal_ensemble": args.temporal_ensemble,
         "n_action_steps": args.n_action_steps,
         "execution": {k: held.settings.get(k) for k in ("n_action_steps", "temporal_ensemble_coeff")},  # as run
-        "held_out": record(held),
-        "train_configs": record(seen),
+        "held_out": held.record(),
+        "train_configs": seen.record(),
     }
     args.out.mkdir(parents=True, exist_ok=True)
     with (args.out / "results.jsonl").open("a") as f:

@@ -192,7 +192,12 @@ def test_position_rates_and_first_pick_from_ordering_outcomes():
     assert result.position_rates() == {"bottom": 0.75, "middle": 0.5, "top": 0.25, "first_pick": 0.5}
     assert result.to_dict()["position_rates"] == result.position_rates()
     assert result.per_object()["s01"]["position_rates"] == {"bottom": 0.5, "middle": 0.5, "top": 0.0, "first_pick": 0.0}
-    assert EvalResult("sorting", "eval", {}, [_episode(0, "a", 3, True, outcome={"area": "A"})]).position_rates() == {}
+    sorting = EvalResult("sorting", "eval", {}, [_episode(0, "a", 3, True, outcome={"area": "A"})])
+    assert sorting.position_rates() == {}
+    record = result.record()  # what the demo and the benchmarks keep
+    assert record["position_rates"] == result.position_rates() and record["per_object"] == result.per_object()
+    assert record["grasp_rate"] == 0.75 and record["concept_accuracy"] == {}
+    assert "position_rates" not in sorting.record() and sorting.record()["mean_score"] == 3
 
 
 def test_areas_read_in_one_order_whatever_the_episodes_order():

@@ -225,6 +225,16 @@ class EvalResult:
         """
         return _position_rates(self.episodes)
 
+    def record(self) -> dict[str, Any]:
+        """What a benchmark or the demo keeps of one evaluation: the headline numbers, the first query's concept
+        accuracy, the per-object table and (ordering) the stack-position rates.
+        """
+        out = {**self.summary(), "concept_accuracy": self.concept_accuracy(), "per_object": self.per_object()}
+        positions = self.position_rates()
+        if positions:
+            out["position_rates"] = positions
+        return out
+
     def summary(self) -> dict[str, Any]:
         """The headline numbers (what ``make demo`` and periodic training evaluation record)."""
         return {

@@ -251,18 +251,9 @@ def evaluate_method(cfg: DemoConfig, method: str, run_dir: Path, report: Path) -
         f"success {in_dist.success_rate:.0%}",
         flush=True,
     )
-    summary = {**_summary(held_out), "train_configs": _summary(in_dist)}
+    summary = {**held_out.record(), "train_configs": in_dist.record()}
     beliefs = {"held-out": held_out.concept_curve(), "training configs": in_dist.concept_curve()}
     return summary, read_metrics(run_dir), beliefs
-
-
-def _summary(result) -> dict:
-    """The headline numbers, the per-object table and the first query's concept accuracy."""
-    out = {**result.summary(), "concept_accuracy": result.concept_accuracy(), "per_object": result.per_object()}
-    positions = result.position_rates()  # ordering: bottom / middle / top right, first pick right
-    if positions:
-        out["position_rates"] = positions
-    return out
 
 
 def format_table(summary: dict) -> str:

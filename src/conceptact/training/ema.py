@@ -48,12 +48,15 @@ class EMAWeights:
 
     @contextmanager
     def applied(self, module: nn.Module):
-        """The module holds the averaged weights inside the block, its own ones again after it."""
+        """The module holds the averaged weights inside the block, its own ones again after it. The block gets
+        the copy of its own float entries kept meanwhile ({name: tensor}), so that a checkpoint can save them
+        without copying them again.
+        """
         state = module.state_dict()
         raw = [state[k].detach().clone() for k in self.names]
         self._copy_into(module, self.shadow)
         try:
-            yield module
+            yield dict(zip(self.names, raw))
         finally:
             self._copy_into(module, raw)
 

@@ -149,11 +149,10 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
     def save(done: int) -> Path | None:
         path = None
         if info.is_main:
-            extra = {}
-            if ema is not None:  # copies: the policy's own tensors hold the average while it is saved
-                raw = {k: v.detach().clone() for k, v in policy.state_dict().items()}
-                extra = {"ema": ema.state_dict(), "raw_policy": raw}
-            with averaged(policy):
+            with averaged(policy) as raw:  # raw: the copy of the stepped float weights kept while the average is in
+                extra = {}
+                if ema is not None:  # non-float entries are not averaged: the policy's own are the raw ones
+                    extra = {"ema": ema.state_dict(), "raw_policy": {**policy.state_dict(), **raw}}
                 path = save_checkpoint(
                     run_dir, done, policy, optimizer, scheduler, training_data(cfg), train_time, extra
                 )
