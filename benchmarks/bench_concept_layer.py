@@ -1,5 +1,5 @@
 """ConceptACT's training step against ACT's at the `cpu` preset, alternating in one run (issue 49's cost target:
-≤ 1.1×).
+≤ 1.1×), the `beside` arrangement's, and what the logged ``concept_signal`` costs (target: under 2 %).
 
     .venv/bin/python benchmarks/bench_concept_layer.py [--task sorting] [--rounds 6] [--steps 5] [--threads 1]
 
@@ -43,8 +43,16 @@ def runner(method: str, schema, overrides: dict):
             times.append(time.perf_counter() - start)
         return statistics.median(times)
 
+    def signal(n: int) -> float:  # what the trainer adds every concept_signal_every steps
+        times = []
+        for _ in range(n):
+            start = time.perf_counter()
+            policy.concept_signal(batch)
+            times.append(time.perf_counter() - start)
+        return statistics.median(times)
+
     steps(2)  # warm-up
-    return steps
+    return steps, signal
 
 
 def main() -> None:
@@ -59,11 +67,14 @@ def main() -> None:
     runs = {
         "ACT": runner("act", schema, {}),
         "ConceptACT": runner("conceptact", schema, {}),
+        "ConceptACT beside": runner("conceptact", schema, {"concept_arrangement": "beside"}),
     }
     times: dict[str, list[float]] = {name: [] for name in runs}
+    signal: list[float] = []  # ConceptACT's concept_signal measurement, against its own step
     for _ in range(args.rounds):
-        for name, run in runs.items():
+        for name, (run, _) in runs.items():
             times[name].append(run(args.steps))
+        signal.append(runs["ConceptACT"][1](2) / times["ConceptACT"][-1])
     print(f"{args.task}, {args.threads} thread(s), torch {torch.__version__}, median of {args.rounds} rounds:")
     for name, values in times.items():
         ratios = [v / a for v, a in zip(values, times["ACT"])]
@@ -71,6 +82,12 @@ def main() -> None:
             f"  {name:<30} {statistics.median(values) * 1e3:6.0f} ms per step, {statistics.median(ratios):.3f}× ACT "
             f"(rounds: {', '.join(f'{r:.2f}' for r in ratios)})"
         )
+    every = TrainConfig().concept_signal_every
+    cost = statistics.median(signal)
+    print(
+        f"  concept_signal: {cost:.2f} steps' time per measurement; every {every} steps that is "
+        f"{cost / every:.2%} of training"
+    )
 
 
 if __name__ == "__main__":
