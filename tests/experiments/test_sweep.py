@@ -341,7 +341,7 @@ def test_a_task_collects_its_own_number_of_demonstrations(tmp_path, monkeypatch,
     from conceptact.experiments.sweep import run as sweep_module
 
     asked = {}
-    monkeypatch.setattr(collection, "ensure_demonstrations", lambda task, path, n, *a: asked.setdefault(task, n))
+    monkeypatch.setattr(collection, "ensure_demonstrations", lambda task, path, n, *a, **k: asked.setdefault(task, n))
     sweep = micro(
         sorting_data,
         tasks=["sorting", "ordering"],
@@ -351,6 +351,28 @@ def test_a_task_collects_its_own_number_of_demonstrations(tmp_path, monkeypatch,
     for task in sweep.tasks:
         sweep_module._dataset(sweep, task, tmp_path, progress=False)
     assert asked == {"sorting": 3, "ordering": 2}
+
+
+def test_data_noise_reaches_the_collection_and_a_directory_from_before_it_still_continues(
+    tmp_path, monkeypatch, sorting_data
+):
+    from conceptact.experiments.sweep import collection
+    from conceptact.experiments.sweep import run as sweep_module
+    from conceptact.experiments.sweep.protocol import record_sweep
+
+    asked = {}
+    monkeypatch.setattr(collection, "ensure_demonstrations", lambda task, *a, noise: asked.setdefault(task, noise))
+    noisy = micro(sorting_data, data={"noise": 1})
+    sweep_module._dataset(noisy, "sorting", tmp_path, progress=False)
+    assert asked == {"sorting": 1.0}
+    assert noisy.to_dict()["data"]["noise"] == 1.0
+    plain = micro(sorting_data)
+    assert "noise" not in plain.to_dict()["data"]  # as every sweep.json written before the key
+    record_sweep(plain, tmp_path)
+    with pytest.raises(ValueError, match="differ"):
+        record_sweep(noisy, tmp_path)  # other demonstrations: another study
+    with pytest.raises(ValueError, match=r"sweep \[data\] noise='1': expected degrees between 0 \(off\) and 10"):
+        micro(sorting_data, data={"noise": "1"})
 
 
 @pytest.mark.parametrize(

@@ -21,6 +21,7 @@
 
     [data]                                       # demonstrations per task, collected once into DIR/datasets/
     episodes_per_config = 1
+    noise = 1.0                                  # optional: demonstrator noise in degrees (collect --noise)
     configs = ["cube-red-1", …]                  # optional: a subset of the training configurations
     [data.paths]                                 # optional: an existing dataset per task instead
     sorting = "/data/sorting"
@@ -103,6 +104,9 @@ class DataSpec:
     configs: tuple[str, ...] | None = None  # training configurations to collect (None: the whole train split)
     seed: int = 0  # collection seed
     paths: dict[str, str] = field(default_factory=dict)  # task → an existing dataset (not collected)
+    # Demonstrator noise in degrees (``conceptact collect --noise``): executed arm targets perturbed, the
+    # recorded actions the demonstrator's own. 0: off (sweep.json files from before it hold no such key).
+    noise: float = 0.0
 
 
 @dataclass
@@ -206,6 +210,8 @@ class SweepConfig:
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
         out["methods"] = [m.to_dict() for m in self.methods]
+        if not self.data.noise:  # as sweep.json files written before the key existed hold it
+            del out["data"]["noise"]
         return out
 
     @classmethod
@@ -269,6 +275,9 @@ def _data_spec(data: dict[str, Any]) -> DataSpec:
         spec.configs = tuple(spec.configs)
     if spec.episodes_per_config < 1:
         raise ValueError(f"sweep [data] episodes_per_config={spec.episodes_per_config}: must be ≥ 1")
+    if isinstance(spec.noise, bool) or not isinstance(spec.noise, (int, float)) or not 0.0 <= spec.noise <= 10.0:
+        raise ValueError(f"sweep [data] noise={spec.noise!r}: expected degrees between 0 (off) and 10")
+    spec.noise = float(spec.noise)
     return spec
 
 

@@ -169,7 +169,7 @@ def _dataset(sweep: SweepConfig, task: str, out: Path, progress: bool) -> Path:
 
     data, episodes = sweep.data, sweep.task_settings(task)["episodes_per_config"]
     return ensure_demonstrations(
-        task, out / "datasets" / task, episodes, data.configs, data.seed, progress, sweep.eval.rule
+        task, out / "datasets" / task, episodes, data.configs, data.seed, progress, sweep.eval.rule, noise=data.noise
     )
 
 
