@@ -27,8 +27,9 @@ import sys
 import time
 from pathlib import Path
 
+from conceptact.experiments.draw_ranges import METRICS
+
 STOPPED = "stopped.json"  # written in a lever's directory when the stopping rule ends it
-METRICS = (("grasp_rate", "grasp", "{:.0%}"), ("success_rate", "success", "{:.0%}"), ("mean_score", "score", "{:.2f}"))
 
 
 def parse() -> tuple[argparse.Namespace, list[str]]:
@@ -45,13 +46,18 @@ def parse() -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--out", type=Path, default=Path("outputs/draws"))
     p.add_argument("--table", type=Path, default=None, metavar="OUT", help="print the table of OUT and exit")
     p.add_argument(
+        "--ship",
+        metavar="LABEL",
+        help="write LABEL's ranges (in --out) into the package's draw_ranges.json, for make demo's summary",
+    )
+    p.add_argument(
         "--stop-rule",
         action="store_true",
         help="seed by seed; stop the lever once it cannot win (docs/learning.md, 'Order and stopping')",
     )
     args, overrides = p.parse_known_args()
-    if args.table is None and (not args.dataset or not args.label):
-        p.error("--dataset and --label are required (or --table OUT)")
+    if args.table is None and args.ship is None and (not args.dataset or not args.label):
+        p.error("--dataset and --label are required (or --table OUT, or --ship LABEL)")
     return args, overrides
 
 
@@ -211,8 +217,47 @@ def should_stop(out: Path, label: str, seeds: list[int], methods: list[str], tar
     )
 
 
+def ship(out: Path, label: str, ranges_file: Path | None = None) -> dict:
+    """Write ``label``'s draws as the demo's expected ranges (draw_ranges.json), replacing that recipe's entry."""
+    from conceptact.atomic import atomic_write_bytes
+    from conceptact.data import LeRobotDataset
+    from conceptact.experiments import draw_ranges
+
+    path = ranges_file or draw_ranges.RANGES_FILE
+    records = [r for r in read_records(out) if r["label"] == label]
+    if not records:
+        raise SystemExit(f"--ship {label}: no draw records in {out / label}")
+    if any(r["overrides"] for r in records):
+        raise SystemExit(
+            f"--ship {label}: its draws ran with overrides {records[0]['overrides']}; ship a recipe once the cpu "
+            "preset is it (the demo runs the preset as it is)"
+        )
+    (dataset,) = {d for r in records for d in r["datasets"]}
+    ds = LeRobotDataset(dataset, check_videos=False)
+    source = ds.concepts.source or {}
+    configs = len(set(ds.episode_tasks))  # one task string per sorting configuration
+    recipe = {
+        "task": "sorting",
+        "rule": source.get("rule"),
+        "steps": records[0]["steps"],
+        "batch_size": 8,
+        "holdout": 0.0,
+        "episodes_per_config": ds.num_episodes // configs,
+        "noise": float(source.get("demonstrator_noise_deg", 0.0)),
+        "policy": {},
+    }
+    entry = draw_ranges.ranges_entry(label, records, recipe, sorted({cpu_of(r) for r in records}))
+    entries = [e for e in draw_ranges.load_ranges(path) if e["recipe"] != recipe] + [entry]
+    atomic_write_bytes(path, (json.dumps(entries, indent=2) + "\n").encode())
+    print(f"{path}: {label}'s ranges over seeds {entry['seeds']} for {recipe}")
+    return entry
+
+
 def main() -> None:
     args, overrides = parse()
+    if args.ship is not None:
+        ship(args.out, args.ship)
+        return
     if args.table is not None:
         print(table(args.table))
         if any("held_out" in r for r in read_records(args.table)):

@@ -5,6 +5,8 @@ import importlib.util
 import json
 from pathlib import Path
 
+import pytest
+
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_draws.py"
 spec = importlib.util.spec_from_file_location("bench_draws", BENCH)
 bench = importlib.util.module_from_spec(spec)
@@ -54,3 +56,48 @@ def test_a_stopped_recipe_is_not_a_reference_and_is_marked_in_the_table(tmp_path
     (tmp_path / "done" / bench.STOPPED).write_text(json.dumps({"why": "test"}))
     assert bench.best_complete(tmp_path, SEEDS, METHODS, but="x") is None
     assert "| done (stopped) | act | 3 |" in bench.table(tmp_path)
+
+
+def test_shipped_ranges_reach_the_demo_summary_only_for_the_recipe_measured(tmp_path):
+    from conceptact.experiments.draw_ranges import load_ranges, ranges_markdown
+    from conceptact.sim.collect import collect_demonstrations
+
+    data = tmp_path / "data"
+    collect_demonstrations("sorting", data, configs=["cube-green-1"], episodes_per_config=2, progress=False)
+    out = tmp_path / "draws"
+    for seed, (act, cact) in enumerate([(0.25, 0.7), (1.0, 0.9), (0.5, 0.8)]):
+        for method, grasp in (("act", act), ("conceptact", cact)):
+            record(out, "cpu", seed, method, grasp)
+            path = out / "cpu" / f"s{seed}_{method}.json"
+            r = json.loads(path.read_text())
+            path.write_text(json.dumps({**r, "steps": 5000, "overrides": [], "datasets": [str(data)]}))
+    ranges = tmp_path / "draw_ranges.json"
+    entry = bench.ship(out, "cpu", ranges)
+    assert entry["recipe"] == {
+        "task": "sorting",
+        "rule": "prose",
+        "steps": 5000,
+        "batch_size": 8,
+        "holdout": 0.0,
+        "episodes_per_config": 2,
+        "noise": 0.0,
+        "policy": {},
+    }
+    assert entry["seeds"] == [0, 1, 2] and entry["methods"]["act"]["grasp_rate"] == [0.25, 0.5, 1.0]
+    bench.ship(out, "cpu", ranges)  # shipping again replaces the recipe's entry
+    (saved,) = load_ranges(ranges)
+    demo = {**entry["recipe"], "seed": 0}
+    lines = ranges_markdown(demo, ["act", "conceptact"], [saved])
+    assert "over 3 draws (seeds 0, 1, 2" in lines[0]
+    assert "| act | 25% / 50% / 100% | 25% / 50% / 100% | 0.75 / 1.50 / 3.00 |" in lines
+    other = ranges_markdown({**demo, "steps": 7500}, ["act"], [saved])
+    assert other[0].startswith("No expected range") and "(cpu)" in other[0]
+
+
+def test_a_lever_with_overrides_is_not_shipped(tmp_path):
+    record(tmp_path, "ema", 0, "act", 0.9)
+    path = tmp_path / "ema" / "s0_act.json"
+    path.write_text(json.dumps({**json.loads(path.read_text()), "overrides": ["--train.ema_decay=0.999"]}))
+    with pytest.raises(SystemExit, match="ema_decay"):
+        bench.ship(tmp_path, "ema", tmp_path / "ranges.json")
+    assert not (tmp_path / "ranges.json").exists()

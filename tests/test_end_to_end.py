@@ -154,6 +154,7 @@ def test_demo_job_writes_its_report(tmp_path):
     assert "red cube *" in table and "first-query concept accuracy" in table
     md = (tmp_path / "demo" / "report" / "summary.md").read_text()
     assert table in md and "'Every draw'" in md and md.startswith("# conceptact demo: sorting, rule prose, seed 0")
+    assert "No expected range: these settings differ" in md  # a toy run: no draws were measured there
     assert main(["report", str(tmp_path / "demo")]) == 0  # a demo's output: its summary, not a sweep's error
     # A second run reuses the complete dataset instead of collecting again.
     again = run_demo(cfg)

@@ -25,6 +25,7 @@ from pathlib import Path
 from conceptact.atomic import atomic_write_bytes
 from conceptact.choices import Rule, TaskName, check_choice
 from conceptact.evaluation.config import EvalConfig
+from conceptact.experiments.draw_ranges import ranges_markdown
 from conceptact.workers import map_in_processes, worker_count
 
 # Training steps per method, per task (docs/learning.md). Sorting: 5000 (≈ 15–17 min with the methods side by
@@ -142,6 +143,8 @@ def summary_markdown(summary: dict) -> str:
             "",
             "Each run is one draw of the seed and of the CPU's float rounding; the spread of these figures over "
             "draws is measured in docs/learning.md, section 'Every draw'.",
+            "",
+            *ranges_markdown(cfg, list(summary["methods"])),
             "",
         ]
     )
