@@ -11,6 +11,11 @@ worker runs.
 Tried (2026-12-23, AMD EPYC, both cores busy with other runs): the K class attentions batched into one query
 projection, padded score and value products and one batched output matmul gave 1.09× / 1.13× ACT (sorting /
 ordering) against 1.09× / 1.14× class by class: no gain, so the class-by-class layer stays.
+
+Kept (2026-12-23): the layer computes W_O (α V) + b_O as α (V W_Oᵀ + b_O), W_proj's concept blocks on the
+values, and Q Kᵀ as X (K W_Q)ᵀ, so that no D × D map runs per token per class. Same arithmetic up to float
+rounding (tests/policies/test_numerics.py holds). Sorting, one thread, 10 alternating rounds beside a training
+run: 1.066× ACT against 1.097× before, the folded step 0.95× the unfolded one (rounds 0.90–1.14).
 """
 
 import argparse

@@ -47,12 +47,16 @@ def test_positions_in_the_concept_queries_change_the_readings_not_the_shapes():
 @pytest.mark.parametrize("pool", ["first", "scene"])
 def test_the_pooled_token_set_is_the_one_named(pool):
     policy = _built(concept_pool=pool).eval()
+    cls = policy.model.concept_layer.classes[1]
     captured = {}
-    hook = policy.model.concept_layer.classes[1].register_forward_hook(
-        lambda module, inputs, output: captured.update(attn=output[1])
-    )
+
+    def keep(*args):
+        captured["attn"] = type(cls).attention(cls, *args)
+        return captured["attn"]
+
+    cls.attention = keep  # on the instance: the layer's call goes through it
     probs = policy.predict_concepts(_obs(synthetic_batch(policy.config)))["color"]
-    hook.remove()
+    del cls.attention
     attn = captured["attn"]  # (B, S, C): [latent, state, scene's 2×2 tokens, wrist's 2×2]
     expected = attn[:, :1].mean(1) if pool == "first" else attn[:, 2:6].mean(1)
     torch.testing.assert_close(probs, expected)

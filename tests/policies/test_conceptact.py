@@ -30,14 +30,16 @@ def test_concept_prediction_is_mean_pooled_attention():
     policy = tiny_policy("conceptact").eval()
     batch = synthetic_batch(policy.config)
     model = policy.model
+    cls = model.concept_layer.classes[1]
     captured = {}
 
-    def keep(module, inputs, output):
-        captured["attn"] = output[1]  # returns None: a hook's return value would replace the output
+    def keep(*args):
+        captured["attn"] = type(cls).attention(cls, *args)
+        return captured["attn"]
 
-    hook = model.concept_layer.classes[1].register_forward_hook(keep)
+    cls.attention = keep  # on the instance: the layer's call goes through it
     probs = policy.predict_concepts(_obs(batch))
-    hook.remove()
+    del cls.attention
     attn = captured["attn"]  # (B, S, C)
     n_tokens = 2 + 2 * 2 * 2  # latent + state + 2 cameras × (64/32)²
     assert attn.shape == (2, n_tokens, 4)
@@ -249,3 +251,28 @@ def test_lr_concept_puts_the_concept_attention_in_its_own_group():
     assert [g["name"] for g in tiny_policy("conceptact").get_optim_params()] == ["main", "backbone"]  # unset
     with pytest.raises(ValueError, match="lr_concept=0"):
         tiny_policy("conceptact", lr_concept=0)
+
+
+def test_the_concept_layer_is_the_papers_formula_in_its_cheaper_order():
+    """Y = W_proj [X; W_O(α^(1) V_1) + b_O; …] + b, written out token by token, against the layer's folded
+    computation (the D × D maps applied to the values), for free and for forced attention.
+    """
+    policy = tiny_policy("conceptact").eval()
+    layer = policy.model.concept_layer
+    x, pos = torch.randn(2, 10, 32), torch.randn(2, 10, 32)
+    h = layer.base(x, pos=pos)
+    outputs = [h]
+    for cls in layer.classes:
+        q, k, v = cls.q(h), cls.k(cls.embeddings), cls.v(cls.embeddings)
+        outputs.append(cls.out(torch.softmax(q @ k.T / math.sqrt(32), dim=-1) @ v))
+    y, _ = layer(x, pos)
+    torch.testing.assert_close(y, layer.proj(torch.cat(outputs, dim=-1)), rtol=1e-5, atol=1e-5)
+    policy.intervene({"target": "B", "color": "uniform"})
+    forced = [h]
+    for cls in layer.classes:
+        attn = cls.forced.expand(2, 10, -1) if cls.forced is not None else None
+        if attn is None:
+            attn = torch.softmax(cls.q(h) @ cls.k(cls.embeddings).T / math.sqrt(32), dim=-1)
+        forced.append(cls.out(attn @ cls.v(cls.embeddings)))
+    y, _ = layer(x, pos)
+    torch.testing.assert_close(y, layer.proj(torch.cat(forced, dim=-1)), rtol=1e-5, atol=1e-5)

@@ -9,6 +9,7 @@ import math
 from collections.abc import Mapping
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from conceptact.policies.act.modeling_act import ACT, ACTOutput
@@ -134,6 +135,10 @@ class ConceptEncoderLayer(nn.Module):
     For class j with learnable value embeddings E_j (C_j, D): Q = X W_Q, K = E_j W_K, V = E_j W_V,
     α^(j) = softmax(Q Kᵀ / √D) (B, S, C_j), o^(j) = W_O (α^(j) V) (B, S, D). Then
     Y = W_proj [X; o^(1); …; o^(K)] + b (B, S, D): the residual X lets the decoder ignore the concepts.
+
+    Computed in the order that costs least, the same numbers up to float rounding: every row of α^(j) sums to
+    1, so W_O (α V) + b_O = α (V W_Oᵀ + b_O), and W_proj's block for o^(j) applies to the C_j values too. The
+    D × D maps then act on a few value rows instead of on all S tokens (``ClassConceptAttention``).
     """
 
     def __init__(self, base: EncoderLayer, dim: int, class_sizes: list[int], query_position: bool = False):
@@ -147,12 +152,15 @@ class ConceptEncoderLayer(nn.Module):
         # ``pooled``: the tokens the concept prediction averages (ConceptACT._pooled_tokens); unused here.
         x = self.base(x, pos=pos)  # (B, S, D)
         queries = x + pos if self.query_position and pos is not None else x
-        outputs, attention = [x], []
-        for cls in self.classes:
-            o, a = cls(x, queries)  # (B, S, D), (B, S, C_j)
-            outputs.append(o)
+        D = x.shape[-1]
+        blocks = self.proj.weight.split(D, dim=1)  # (D, D) each: for X, o^(1), …, o^(K)
+        y = F.linear(x, blocks[0], self.proj.bias)  # (B, S, D)
+        attention = []
+        for cls, block in zip(self.classes, blocks[1:]):
+            a = cls.attention(x, queries)  # (B, S, C_j)
+            y = y + a @ (cls.values() @ block.T)  # W_proj's block applied to the C_j output values
             attention.append(a)
-        return self.proj(torch.cat(outputs, dim=-1)), attention  # (B, S, (K+1)·D) → (B, S, D)
+        return y, attention
 
 
 class BesideConceptEncoderLayer(nn.Module):
@@ -196,8 +204,8 @@ class BesideConceptEncoderLayer(nn.Module):
         attended = self.self_attn(q, q, h)  # (B, S, D)
         features, attention = [], []
         for cls in self.classes:
-            o, a = cls(h, q if self.query_position else h)  # (B, S, D), (B, S, C_j)
-            features.append(o[:, pooled].mean(dim=1))  # (B, D)
+            a = cls.attention(h, q if self.query_position else h)  # (B, S, C_j)
+            features.append(a[:, pooled].mean(dim=1) @ cls.values())  # (B, D): the pooled o^(j), pooled first
             attention.append(a)
         summary = self.combine(torch.cat(features, dim=-1))[:, None].expand_as(attended)  # (B, S, D)
         x = x + self.dropout1(self.activation(self.proj(torch.cat([attended, summary], dim=-1))))
@@ -225,12 +233,20 @@ class ClassConceptAttention(nn.Module):
         self.forced: Tensor | None = None
 
     def forward(self, x: Tensor, queries: Tensor | None = None) -> tuple[Tensor, Tensor]:
-        """``queries``: what the queries are computed from (x, or x plus positions); x by default."""
-        v = self.v(self.embeddings)  # (C, D)
-        if self.forced is None:
-            q = self.q(x if queries is None else queries)  # (B, S, D)
-            k = self.k(self.embeddings)  # (C, D)
-            attn = torch.softmax(q @ k.T * self.scale, dim=-1)  # (B, S, C)
-        else:
-            attn = self.forced.to(x).expand(*x.shape[:-1], -1)  # (B, S, C), on x's device and dtype
-        return self.out(attn @ v), attn  # (B, S, D), (B, S, C)
+        """The output W_O (α V) + b_O and α; ``queries``: what the queries come from (x, or x plus positions)."""
+        attn = self.attention(x, queries)  # (B, S, C)
+        return attn @ self.values(), attn  # (B, S, D), (B, S, C)
+
+    def values(self) -> Tensor:
+        """W_O V + b_O (C, D): the output map applied to the C values, since α's rows sum to 1."""
+        return self.out(self.v(self.embeddings))
+
+    def attention(self, x: Tensor, queries: Tensor | None = None) -> Tensor:
+        """α = softmax(Q Kᵀ / √D) (B, S, C), or the forced rows. Q Kᵀ = (X W_Qᵀ + b_Q) Kᵀ is computed as
+        X (K W_Q)ᵀ + b_Q Kᵀ: a (D → C) map per token instead of a (D → D) one.
+        """
+        if self.forced is not None:
+            return self.forced.to(x).expand(*x.shape[:-1], -1)  # on x's device and dtype
+        k = self.k(self.embeddings)  # (C, D)
+        scores = F.linear(x if queries is None else queries, k @ self.q.weight, k @ self.q.bias)  # (B, S, C)
+        return torch.softmax(scores * self.scale, dim=-1)
