@@ -158,10 +158,9 @@ def table(out: Path, part: str = "train_configs") -> str:
     for r in read_records(out):
         if part in r:
             groups.setdefault((r["label"], r["method"]), []).append(r)
-    head = " | ".join(name for _, name, _ in METRICS)
+    head = " | ".join(f"{name} (min / median / max)" for _, name, _ in METRICS)
     rows = [
-        f"| recipe | method | draws | {head} (min / median / max) | closing mm (median of draws) "
-        "| per draw (seed: grasp, success) | CPUs |",
+        f"| recipe | method | draws | {head} | closing mm (median of draws) | per draw (seed: grasp, success) | CPUs |",
         "| --- | --- | ---: | " + " | ".join("---" for _ in METRICS) + " | ---: | --- | --- |",
     ]
     for (label, method), records in groups.items():
@@ -243,8 +242,10 @@ def ship(out: Path, label: str, ranges_file: Path | None = None) -> dict:
         "batch_size": 8,
         "holdout": 0.0,
         "episodes_per_config": ds.num_episodes // configs,
+        "configs": None,  # the demo's data: every training configuration
         "noise": float(source.get("demonstrator_noise_deg", 0.0)),
         "policy": {},
+        "train_eval_episodes": records[0]["train_configs"]["episodes"],
     }
     entry = draw_ranges.ranges_entry(label, records, recipe, sorted({cpu_of(r) for r in records}))
     entries = [e for e in draw_ranges.load_ranges(path) if e["recipe"] != recipe] + [entry]

@@ -17,6 +17,7 @@ SEEDS, METHODS = [0, 1, 2], ["act", "conceptact"]
 
 def record(out: Path, label: str, seed: int, method: str, grasp: float) -> None:
     part = {"grasp_rate": grasp, "success_rate": grasp, "mean_score": 3 * grasp, "median_closing_error_mm": 5.0}
+    part["episodes"] = 20
     r = {"label": label, "seed": seed, "method": method, "machines": [], "train_configs": part}
     (out / label).mkdir(parents=True, exist_ok=True)
     (out / label / f"s{seed}_{method}.json").write_text(json.dumps(r))
@@ -80,8 +81,10 @@ def test_shipped_ranges_reach_the_demo_summary_only_for_the_recipe_measured(tmp_
         "batch_size": 8,
         "holdout": 0.0,
         "episodes_per_config": 2,
+        "configs": None,
         "noise": 0.0,
         "policy": {},
+        "train_eval_episodes": 20,
     }
     assert entry["seeds"] == [0, 1, 2] and entry["methods"]["act"]["grasp_rate"] == [0.25, 0.5, 1.0]
     bench.ship(out, "cpu", ranges)  # shipping again replaces the recipe's entry
@@ -101,3 +104,15 @@ def test_a_lever_with_overrides_is_not_shipped(tmp_path):
     with pytest.raises(SystemExit, match="ema_decay"):
         bench.ship(tmp_path, "ema", tmp_path / "ranges.json")
     assert not (tmp_path / "ranges.json").exists()
+
+
+def test_make_demos_defaults_are_a_shipped_recipe():
+    """If the demo's defaults change, its ranges must be measured again (bench_draws.py --ship)."""
+    from dataclasses import asdict
+
+    from conceptact.experiments.demo import DemoConfig
+    from conceptact.experiments.draw_ranges import load_ranges, matching_entry
+
+    entry = matching_entry(asdict(DemoConfig()), load_ranges())
+    assert entry is not None and len(entry["seeds"]) >= 5
+    assert set(entry["methods"]) == set(DemoConfig().methods)

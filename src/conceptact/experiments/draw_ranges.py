@@ -18,7 +18,18 @@ from typing import Any
 RANGES_FILE = Path(__file__).with_name("draw_ranges.json")
 METRICS = (("grasp_rate", "grasp", "{:.0%}"), ("success_rate", "success", "{:.0%}"), ("mean_score", "score", "{:.2f}"))
 # The demo settings a recipe's ranges were measured at; a demo that differs in any gets none.
-RECIPE_KEYS = ("task", "rule", "steps", "batch_size", "holdout", "episodes_per_config", "noise", "policy")
+RECIPE_KEYS = (
+    "task",
+    "rule",
+    "steps",
+    "batch_size",
+    "holdout",
+    "episodes_per_config",
+    "configs",
+    "noise",
+    "policy",
+    "train_eval_episodes",
+)
 
 
 def spread(records: list[dict], part: str = "train_configs") -> dict[str, dict[str, list[float]]]:
