@@ -516,15 +516,20 @@ def test_lerobot_eval_scores_lerobots_own_act_trained_on_a_collected_dataset(dat
 GUIDE = Path(__file__).resolve().parents[2] / "docs" / "lerobot.md"
 
 
-def guide_command(program: str) -> list[str]:
-    """The arguments of docs/lerobot.md's ``program`` command, as a shell would split them."""
+def guide_commands(program: str) -> list[list[str]]:
+    """The arguments of each of docs/lerobot.md's ``program`` commands, as a shell would split them."""
     import shlex
 
     blocks = re.findall(r"^```\n(.*?)^```", GUIDE.read_text(), flags=re.S | re.M)
-    (command,) = [b.replace("\\\n", " ") for b in blocks if b.lstrip().startswith(program)]
-    words = shlex.split(command)
-    assert words[0] == program
-    return words[1:]
+    lines = [line for b in blocks for line in b.replace("\\\n", " ").splitlines()]
+    commands = [shlex.split(line) for line in lines if line.startswith(program + " ")]
+    assert commands, f"no {program} command in {GUIDE}"
+    return [words[1:] for words in commands]
+
+
+def guide_command(program: str) -> list[str]:
+    (command,) = guide_commands(program)
+    return command
 
 
 def parse_as_lerobot(main, args: list[str], monkeypatch):
@@ -564,3 +569,25 @@ def test_the_guides_lerobot_rollout_command_loads_the_trained_policy_and_its_int
     assert set(cfg.robot.cameras) == {"scene", "wrist"}
     steered = parse_as_lerobot(rollout, [*args, '--policy.interventions={"target": "B"}'], monkeypatch)
     assert steered.policy.interventions == {"target": "B"}  # the guide's way to steer the arm
+
+
+def test_the_guides_lerobot_train_commands_parse_as_lerobot_would(monkeypatch):
+    from lerobot.scripts.lerobot_train import train
+
+    real, sim = guide_commands("lerobot-train")  # section 4 (the arm's data), section 6 (the simulator's)
+    cfg = parse_as_lerobot(train, real, monkeypatch)
+    assert cfg.policy.type == "conceptact" and cfg.policy.preset == "paper" and cfg.steps == 30000
+    assert cfg.dataset.root == "data/sorting" and str(cfg.output_dir) == "outputs/conceptact"
+    cfg = parse_as_lerobot(train, sim, monkeypatch)
+    assert cfg.policy.preset == "cpu" and cfg.dataset.root == "data/sim_sorting"
+
+
+def test_the_guides_lerobot_eval_command_parses_as_lerobot_would(trained, monkeypatch):
+    from lerobot.scripts.lerobot_eval import eval_main
+
+    (args,) = guide_commands("lerobot-eval")
+    model = trained[0] / "checkpoints" / "last" / "pretrained_model"
+    args = [f"--policy.path={model}" if a.startswith("--policy.path=") else a for a in args]
+    cfg = parse_as_lerobot(eval_main, args, monkeypatch)
+    assert cfg.env.type == "conceptact" and cfg.env.task == "sorting" and cfg.eval.n_episodes == 20
+    assert cfg.policy.type == "conceptact"
