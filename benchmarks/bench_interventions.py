@@ -44,50 +44,6 @@ def parse() -> argparse.Namespace:
     return p.parse_args()
 
 
-def fixed_observations(dataset: Path, episodes: int = 10) -> dict:
-    """Frames at 0, 25, 50 and 75 % of ``episodes`` episodes spread over the dataset, batched as the env's."""
-    import numpy as np
-
-    from conceptact.constants import OBS_STATE
-    from conceptact.data import LeRobotDataset
-
-    ds = LeRobotDataset(dataset)
-    picks = np.linspace(0, ds.num_episodes - 1, episodes).round().astype(int)
-    cams = [k for k in ds.features if k.startswith("observation.images.")]
-    out: dict[str, list] = {OBS_STATE: [], **{k: [] for k in cams}}
-    for ep in picks:
-        states = ds.episode(int(ep))[OBS_STATE]
-        frames = {k: ds.frames(int(ep), k) for k in cams}
-        for frac in (0.0, 0.25, 0.5, 0.75):
-            t = int(frac * (len(states) - 1))
-            out[OBS_STATE].append(states[t])
-            for k in cams:
-                out[k].append(frames[k][t])
-    return {k: np.stack(v) for k, v in out.items()}
-
-
-def sensitivity(policy, obs: dict) -> dict:
-    """Per class: the largest chunk change when forced (any value or uniform), absolute and per joint range."""
-    from conceptact.policies.common.interventions import UNIFORM
-
-    policy.intervene({})
-    free = policy.predict_chunk(obs)  # (N, T, A)
-    joint_range = (free.amax(dim=(0, 1)) - free.amin(dim=(0, 1))).clamp_min(1e-6)  # (A,)
-    out = {}
-    for cls in policy.config.schema.classes:
-        worst, worst_rel, by_value = 0.0, 0.0, {}
-        for value in (*cls.values, UNIFORM):
-            policy.intervene({cls.name: value})
-            delta = (policy.predict_chunk(obs) - free).abs()  # (N, T, A)
-            per_joint = delta.amax(dim=(0, 1))
-            by_value[value] = round(float(per_joint.max()), 4)
-            worst = max(worst, float(per_joint.max()))
-            worst_rel = max(worst_rel, float((per_joint / joint_range).max()))
-        out[cls.name] = {"max_abs": round(worst, 4), "max_rel_range": round(worst_rel, 5), "by_value": by_value}
-    policy.intervene({})
-    return out
-
-
 def rollouts(policy, args, label: str, done: set) -> list[dict]:
     from conceptact.evaluation import EvalConfig, evaluate_policy
     from conceptact.evaluation.interventions import followed
@@ -156,6 +112,7 @@ def main() -> int:
     if args.table is not None:
         print(table(args.table))
         return 0
+    from conceptact.evaluation.sensitivity import concept_sensitivity, fixed_observations
     from conceptact.policies import load_policy
     from conceptact.policies.common.interventions import InterventionError
     from conceptact.training.checkpoint import resolve_policy_dir
@@ -179,7 +136,8 @@ def main() -> int:
             print(f"[{label}] {err}")
             continue
         if obs is not None and label not in measured:
-            _append(args.out / "sensitivity.jsonl", {"label": label, "method": policy.name, **sensitivity(policy, obs)})
+            reach = concept_sensitivity(policy, obs)
+            _append(args.out / "sensitivity.jsonl", {"label": label, "method": policy.name, **reach})
         rollouts(policy, args, label, done)
     return 0
 

@@ -16,7 +16,9 @@ _LAZY = {
     "EpisodeResult": "conceptact.evaluation.results",
     "EvalResult": "conceptact.evaluation.results",
     "check_compatible": "conceptact.evaluation.rollout",
+    "concept_sensitivity": "conceptact.evaluation.sensitivity",
     "evaluate_policy": "conceptact.evaluation.rollout",
+    "fixed_observations": "conceptact.evaluation.sensitivity",
     "run_episode": "conceptact.evaluation.rollout",
 }
 
