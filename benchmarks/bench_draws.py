@@ -67,8 +67,9 @@ def job(spec: dict) -> dict:
     from conceptact.evaluation import EvalConfig, evaluate_policy
     from conceptact.machine import read_machines
     from conceptact.policies import load_policy
+    from conceptact.run_layout import last_pointer
     from conceptact.sim import get_task
-    from conceptact.training import TrainConfig, apply_overrides, load_run_config, train
+    from conceptact.training import TrainConfig, apply_overrides, resume_or_train
     from conceptact.training.checkpoint import resolve_policy_dir
     from conceptact.training.logger import read_metrics
 
@@ -90,10 +91,9 @@ def job(spec: dict) -> dict:
     )
     cfg = apply_overrides(cfg, spec["overrides"])
     tic = time.perf_counter()
-    resume = (run / "checkpoints").is_dir() and any((run / "checkpoints").iterdir())
-    if run.exists() and not resume:
+    if run.exists() and not last_pointer(run).is_file():
         shutil.rmtree(run)  # stopped before its first checkpoint
-    train(cfg, resume=resume, policy_config_dict=load_run_config(run)[1] if resume else None)
+    resume_or_train(cfg)
     wall = time.perf_counter() - tic
     policy = load_policy(resolve_policy_dir(run))
     task = get_task("sorting")

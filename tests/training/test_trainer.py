@@ -41,6 +41,19 @@ def test_resume_is_exact(dataset, tmp_path):
     assert losses(tmp_path / "a") == losses(tmp_path / "b")
 
 
+def test_resume_or_train_starts_a_new_run_and_goes_on_with_a_stopped_one(dataset, tmp_path):
+    from conceptact.training import resume_or_train
+
+    straight = train(tiny_config(dataset, tmp_path / "a"))
+    assert resume_or_train(tiny_config(dataset, tmp_path / "b", steps=3)).step == 3  # nothing there: from the start
+    resumed = resume_or_train(tiny_config(dataset, tmp_path / "b"))  # its checkpoint at 3: steps 4 to 6
+    assert resumed.step == straight.step == 6
+    steps = [m["step"] for m in read_metrics(tmp_path / "b") if m["split"] == "train"]
+    assert steps == [1, 2, 3, 4, 5, 6]  # went on, never began again
+    a, b = _weights(tmp_path / "a"), _weights(tmp_path / "b")
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
 def test_metrics_file_has_the_logged_keys(dataset, tmp_path):
     train(tiny_config(dataset, tmp_path / "run"))
     records = read_metrics(tmp_path / "run")

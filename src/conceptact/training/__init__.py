@@ -10,6 +10,7 @@ _LAZY = {
     "apply_overrides": "conceptact.training.config",
     "load_run_config": "conceptact.training.config",
     "TrainResult": "conceptact.training.trainer",
+    "resume_or_train": "conceptact.training.trainer",
     "train": "conceptact.training.trainer",
 }
 

@@ -18,7 +18,7 @@ from tqdm import tqdm
 from conceptact.machine import record_machine
 from conceptact.policies import load_policy, make_policy
 from conceptact.policies.common.pretrained import atomic_write_bytes
-from conceptact.run_layout import CHECKPOINTS_DIR, CONFIG_FILE, METRICS_FILE, eval_path, eval_paths
+from conceptact.run_layout import CHECKPOINTS_DIR, CONFIG_FILE, METRICS_FILE, eval_path, eval_paths, last_pointer
 from conceptact.seeding import set_seed
 from conceptact.training.checkpoint import (
     POLICY_DIR,
@@ -72,6 +72,19 @@ def train(cfg: TrainConfig, resume: bool = False, policy_config_dict: dict | Non
         return _train(cfg, run_dir, device, info, resume, policy_config_dict)
     finally:
         shutdown(info)
+
+
+def resume_or_train(cfg: TrainConfig) -> TrainResult:
+    """Go on with ``cfg.out``'s run from its last checkpoint (under its saved policy config, as ``conceptact
+    train --resume`` does) when it has one, else train it from the start: what a sweep cell or a benchmark
+    job runs, so that stopping and starting it again loses at most the steps since its last checkpoint.
+    """
+    from conceptact.training.config import load_run_config
+
+    run_dir = Path(cfg.out)
+    if last_pointer(run_dir).is_file():
+        return train(cfg, resume=True, policy_config_dict=load_run_config(run_dir)[1])
+    return train(cfg)
 
 
 def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> TrainResult:

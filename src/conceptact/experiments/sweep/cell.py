@@ -16,7 +16,7 @@ from typing import Any
 
 from conceptact.atomic import atomic_write_bytes
 from conceptact.experiments.sweep.results_table import FAILED, OK
-from conceptact.run_layout import EVAL_FILE, eval_paths, last_pointer
+from conceptact.run_layout import EVAL_FILE, eval_paths
 
 
 @dataclass
@@ -61,17 +61,13 @@ def run_cell(job: CellJob) -> CellOutcome:
 
 def _train(job: CellJob) -> None:
     """Train the cell's run, resuming from its last checkpoint when it has one (nothing if it is complete)."""
-    from conceptact.training import TrainConfig, load_run_config, train
+    from conceptact.training import TrainConfig, resume_or_train
 
     cfg = TrainConfig.from_dict(job.train, where=f"cell {job.cell}")
     run_dir = Path(cfg.out)
     if (run_dir / EVAL_FILE).is_file():
         return  # finished (its rows may just not have reached the table)
-    if last_pointer(run_dir).is_file():
-        _, policy = load_run_config(run_dir)
-        train(cfg, resume=True, policy_config_dict=policy)
-    else:
-        train(cfg)
+    resume_or_train(cfg)
     last = last_eval(run_dir)
     if last is not None:
         atomic_write_bytes(run_dir / EVAL_FILE, last.read_bytes())

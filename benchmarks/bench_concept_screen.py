@@ -1,0 +1,252 @@
+"""Concept-signal screening (issue 49): ConceptACT variants trained a short budget on each task and dev seed, beside
+ConceptACT-Heads and ConceptACT as shipped, judged as docs/learning.md "Concept signal" (its protocol) says.
+
+    .venv/bin/python benchmarks/bench_concept_screen.py --dataset outputs/demo_data --dataset outputs/ordering_data \
+        --variant "nll + N(0,1): --policy.concept_loss=nll --policy.concept_embedding_init=normal" ... \
+        [--steps 3000] [--seeds 0 1 2] [--episodes 10] [--out outputs/screen] [--policy.FIELD=VALUE ...]
+    .venv/bin/python benchmarks/bench_concept_screen.py --table outputs/screen
+
+Each (task, variant, seed) trains through ``conceptact.training.train`` at the ``cpu`` preset (batch 8, 10 % of
+the episodes held out for the validation L1, which only that needs) plus the variant's overrides and any
+``--policy.*`` / ``--train.*`` given for every job, two jobs side by side. Its record,
+``OUT/TASK/VARIANT/s{seed}.json``, holds what the protocol judges on:
+
+- the training-batch concept accuracy per class along training (``metrics.jsonl``, windows of 500 steps) and
+  the logged ``concept_signal``;
+- the final validation L1;
+- ``--episodes`` training-configuration rollouts (score, success, grasp), spread over the split;
+- the reach of the directed class (sorting ``target``, ordering ``ordering``): the largest chunk change when
+  it is forced, as a share of the joint's range (``conceptact.evaluation.sensitivity``). Heads has none.
+
+The held-out configurations are never evaluated here. A rerun skips finished jobs and resumes stopped ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import shlex
+import shutil
+import statistics
+import sys
+import time
+from pathlib import Path
+
+WINDOW = 500  # steps per concept-accuracy window
+DIRECTED = {"sorting": "target", "ordering": "ordering"}
+REFERENCES = (("conceptact-heads", "Heads as shipped", []), ("conceptact", "as shipped", []))
+
+
+def parse() -> tuple[argparse.Namespace, list[str]]:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--dataset", action="append", default=[], help="one per task: the task's demo data")
+    p.add_argument("--variant", action="append", default=[], metavar='"NAME: --policy.FIELD=VALUE ..."')
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="dev seeds (never the study's)")
+    p.add_argument("--steps", type=int, default=3000, help="the screening budget")
+    p.add_argument("--episodes", type=int, default=10, help="training-configuration rollouts per job")
+    p.add_argument("--max-steps", type=int, default=None, help="shorter rollouts (smoke runs)")
+    p.add_argument("--workers", type=int, default=None, help="jobs side by side (default: one per core)")
+    p.add_argument("--out", type=Path, default=Path("outputs/screen"))
+    p.add_argument("--table", type=Path, default=None, metavar="OUT", help="print OUT's table and exit")
+    args, common = p.parse_known_args()  # --policy.FIELD=VALUE / --train.FIELD=VALUE for every job
+    if args.table is None and not args.dataset:
+        p.error("--dataset is required (or --table OUT)")
+    return args, common
+
+
+def slug(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9.+=-]+", "_", name).strip("_") or "variant"
+
+
+def concept_windows(records: list[dict]) -> dict[str, dict[str, float]]:
+    """{class and "mean": {window end: mean training-batch accuracy}} from a run's metrics.jsonl lines."""
+    windows: dict[int, list[dict]] = {}
+    for r in records:
+        if r.get("split") == "train" and any(k.startswith("concept_acc/") for k in r):
+            windows.setdefault(max(1, math.ceil(r["step"] / WINDOW)) * WINDOW, []).append(r)
+    out: dict[str, dict[str, float]] = {}
+    for end, group in sorted(windows.items()):
+        classes = sorted({k.split("/", 1)[1] for r in group for k in r if k.startswith("concept_acc/")})
+        means = {c: statistics.mean(r[f"concept_acc/{c}"] for r in group if f"concept_acc/{c}" in r) for c in classes}
+        means["mean"] = statistics.mean(means.values())
+        for name, value in means.items():
+            out.setdefault(name, {})[str(end)] = round(value, 4)
+    return out
+
+
+def job(spec: dict) -> dict:
+    """Train one (task, variant, seed), then measure it: the record written to disk."""
+    from conceptact.atomic import atomic_write_bytes
+    from conceptact.evaluation import EvalConfig, evaluate_policy
+    from conceptact.evaluation.sensitivity import concept_sensitivity, fixed_observations
+    from conceptact.machine import read_machines
+    from conceptact.policies import load_policy
+    from conceptact.run_layout import last_pointer
+    from conceptact.sim import get_task
+    from conceptact.training import TrainConfig, apply_overrides, resume_or_train
+    from conceptact.training.checkpoint import resolve_policy_dir
+    from conceptact.training.logger import read_metrics
+
+    run = Path(spec["run"])
+    cfg = TrainConfig(
+        datasets=[spec["dataset"]],
+        method=spec["method"],
+        preset="cpu",
+        steps=spec["steps"],
+        batch_size=8,
+        holdout=0.1,
+        seed=spec["seed"],
+        out=str(run),
+        log_every=50,
+        val_every=WINDOW,
+        save_every=1000,
+        keep_checkpoints=1,
+        progress=False,
+    )
+    cfg = apply_overrides(cfg, spec["overrides"])
+    if run.exists() and not last_pointer(run).is_file():
+        shutil.rmtree(run)  # stopped before its first checkpoint
+    tic = time.perf_counter()
+    resume_or_train(cfg)
+    wall = time.perf_counter() - tic
+    policy = load_policy(resolve_policy_dir(run)).eval()
+    task = get_task(spec["task"])
+    configs = tuple(c.id for c in task.spread_configurations("train", spec["episodes"]))
+    ecfg = EvalConfig(task=spec["task"], split="train", configs=configs, episodes=spec["episodes"], seed=spec["seed"])
+    result = evaluate_policy(policy, ecfg.replace(max_steps=spec["max_steps"], batch=4), progress=False)
+    logged = read_metrics(run)
+    val = [r for r in logged if r.get("split") == "val"]
+    record = {
+        "task": spec["task"],
+        "variant": spec["variant"],
+        "method": spec["method"],
+        "seed": spec["seed"],
+        "steps": spec["steps"],
+        "overrides": spec["overrides"],
+        "train_wall_s": round(wall, 1),
+        "concept_accuracy": concept_windows(logged),
+        "concept_signal": [r["concept_signal"] for r in logged if "concept_signal" in r],
+        "val_l1": val[-1]["l1_loss"] if val else None,
+        "train_configs": result.record(),
+        "machines": read_machines(run),
+    }
+    if spec["method"] == "conceptact":
+        reach = concept_sensitivity(policy, fixed_observations(spec["dataset"]))
+        record["reach"] = {name: r["max_rel_range"] for name, r in reach.items()}
+    atomic_write_bytes(Path(spec["result"]), json.dumps(record, indent=2).encode())
+    acc = record["concept_accuracy"].get("mean", {})
+    print(
+        f"[{spec['task']} {spec['variant']} s{spec['seed']}] concept accuracy at the end "
+        f"{list(acc.values())[-1] if acc else float('nan'):.2f}, val L1 {record['val_l1']}, "
+        f"score {result.mean_score:.2f}; {wall / 60:.1f} min",
+        flush=True,
+    )
+    return record
+
+
+def read_records(out: Path) -> list[dict]:
+    return [json.loads(p.read_text()) for p in sorted(out.glob("*/*/s*.json"))]
+
+
+def _at(curve: dict[str, float], step: int) -> float | None:
+    """The window holding ``step``, or the last one before it."""
+    ends = [int(k) for k in curve if int(k) <= max(1, math.ceil(step / WINDOW)) * WINDOW]
+    return curve[str(max(ends))] if ends else None
+
+
+def _mean(values: list) -> float | None:
+    values = [v for v in values if v is not None]
+    return statistics.mean(values) if values else None
+
+
+def table(out: Path) -> str:
+    """One row per task × variant: means over seeds of what the protocol judges on."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in read_records(out):
+        groups.setdefault((r["task"], r["variant"]), []).append(r)
+    shipped = {t: _mean([r["val_l1"] for r in rs]) for (t, v), rs in groups.items() if v == "as shipped"}
+    rows = [
+        "| task | variant | seeds | concept acc. @1000 / @2000 / end | weakest class at the end | val L1 (÷ shipped) "
+        "| score | success | reach of the directed class | signal (median) |",
+        "| --- | --- | ---: | --- | --- | --- | ---: | ---: | ---: | ---: |",
+    ]
+    fmt = lambda v, f="{:.2f}": "-" if v is None else f.format(v)  # noqa: E731
+    for (task, variant), records in sorted(groups.items()):
+        end = records[0]["steps"]
+        acc = [_mean([_at(r["concept_accuracy"].get("mean", {}), s) for r in records]) for s in (1000, 2000, end)]
+        classes = {c for r in records for c in r["concept_accuracy"] if c != "mean"}
+        finals = {c: _mean([_at(r["concept_accuracy"].get(c, {}), end) for r in records]) for c in classes}
+        finals = {c: v for c, v in finals.items() if v is not None}
+        weakest = min(finals, key=lambda c: finals[c]) if finals else None
+        l1 = _mean([r["val_l1"] for r in records])
+        ratio = l1 / shipped[task] if l1 is not None and shipped.get(task) else None
+        reach = _mean([r.get("reach", {}).get(DIRECTED[task]) for r in records])
+        signal = _mean([statistics.median(r["concept_signal"]) if r["concept_signal"] else None for r in records])
+        rows.append(
+            f"| {task} | {variant} | {len(records)} | {' / '.join(fmt(a) for a in acc)} "
+            f"| {weakest or '-'} {fmt(finals.get(weakest))} | {fmt(l1, '{:.4f}')} ({fmt(ratio, '{:.3f}')}) "
+            f"| {fmt(_mean([r['train_configs']['mean_score'] for r in records]))} "
+            f"| {fmt(_mean([r['train_configs']['success_rate'] for r in records]), '{:.0%}')} "
+            f"| {fmt(reach, '{:.2%}')} | {fmt(signal, '{:.3f}')} |"
+        )
+    return "\n".join(rows)
+
+
+def main() -> int:
+    args, common = parse()
+    if args.table is not None:
+        print(table(args.table))
+        return 0
+    from conceptact.data import LeRobotDataset
+    from conceptact.training import TrainConfig, apply_overrides
+    from conceptact.training.setup import simulated_task
+    from conceptact.workers import each_in_processes, worker_count
+
+    plan = list(REFERENCES)
+    for item in args.variant:
+        name, _, flags = item.partition(":")
+        plan.append(("conceptact", name.strip(), shlex.split(flags)))
+    plan = [(method, name, [*overrides, *common]) for method, name, overrides in plan]
+    for _, _, overrides in plan:
+        apply_overrides(TrainConfig(datasets=args.dataset), overrides)  # a typo fails now, not in a worker
+    specs = []
+    for dataset in args.dataset:
+        task = simulated_task(LeRobotDataset(dataset, check_videos=False).concepts.schema)
+        if task not in DIRECTED:
+            raise SystemExit(f"--dataset {dataset}: not a simulated task's data (its concepts match no task)")
+        for method, name, overrides in plan:
+            for seed in args.seeds:
+                root = args.out / task / slug(name)
+                result = root / f"s{seed}.json"
+                if result.exists():
+                    continue
+                specs.append(
+                    {
+                        "task": task,
+                        "variant": name,
+                        "method": method,
+                        "seed": seed,
+                        "steps": args.steps,
+                        "episodes": args.episodes,
+                        "max_steps": args.max_steps,
+                        "dataset": str(dataset),
+                        "overrides": overrides,
+                        "run": str(root / "runs" / f"s{seed}"),
+                        "result": str(result),
+                    }
+                )
+    workers = worker_count(len(specs), args.workers)
+    if workers > 1:
+        for _ in each_in_processes(job, specs, workers):
+            pass
+    else:
+        for spec in specs:
+            job(spec)
+    print(table(args.out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,59 @@
+"""benchmarks/bench_concept_screen.py at a toy size: it trains the references and a variant, records what the
+protocol judges on (concept accuracy windows, validation L1, training-configuration rollouts, reach), resumes
+by skipping finished jobs, and tables the means."""
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conceptact.testing import TINY_POLICY
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_concept_screen.py"
+spec = importlib.util.spec_from_file_location("bench_concept_screen", BENCH)
+bench = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(bench)
+
+
+def test_concept_windows_are_the_mean_per_500_steps():
+    lines = [
+        {"step": 50, "split": "train", "concept_acc/a": 0.2, "concept_acc/b": 0.4},
+        {"step": 500, "split": "train", "concept_acc/a": 0.4, "concept_acc/b": 0.6},
+        {"step": 550, "split": "train", "concept_acc/a": 1.0, "concept_acc/b": 0.0},
+        {"step": 500, "split": "val", "concept_acc/a": 0.0},  # validation: not a training batch
+        {"step": 600, "split": "train", "loss": 1.0},  # no concept accuracy logged
+    ]
+    assert bench.concept_windows(lines) == {
+        "a": {"500": 0.3, "1000": 1.0},
+        "b": {"500": 0.5, "1000": 0.0},
+        "mean": {"500": 0.4, "1000": 0.5},
+    }
+
+
+@pytest.mark.slow
+def test_screening_at_a_toy_size(tmp_path):
+    from conceptact.sim.collect import collect_demonstrations
+
+    data = tmp_path / "sorting"
+    collect_demonstrations("sorting", data, configs=["cube-green-1", "cylinder-blue-2"], progress=False)
+    tiny = [f"--policy.{k}={json.dumps(v)}" for k, v in TINY_POLICY.items()]
+    cmd = [sys.executable, str(BENCH), "--dataset", str(data), "--seeds", "0", "--steps", "4", "--episodes", "1"]
+    cmd += ["--max-steps", "8", "--out", str(tmp_path / "out"), "--workers", "1"]
+    cmd += ["--variant", "nll: --policy.concept_loss=nll", *tiny]  # the tiny model for every job
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    records = {r["variant"]: r for r in bench.read_records(tmp_path / "out")}
+    assert set(records) == {"Heads as shipped", "as shipped", "nll"}
+    shipped = records["as shipped"]
+    assert shipped["steps"] == 4 and shipped["train_configs"]["episodes"] == 1
+    assert set(shipped["reach"]) == {"shape", "color", "location", "target"}
+    assert "reach" not in records["Heads as shipped"]  # no concept pathway into its actions
+    assert shipped["concept_accuracy"]["mean"] and shipped["val_l1"] is not None
+    assert records["nll"]["overrides"][0] == "--policy.concept_loss=nll"
+    table = bench.table(tmp_path / "out")
+    assert "| sorting | nll | 1 |" in table and "| sorting | as shipped | 1 |" in table and "(1.000)" in table
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)  # everything recorded
+    assert again.returncode == 0 and "concept accuracy at the end" not in again.stdout
