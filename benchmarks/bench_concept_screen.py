@@ -62,18 +62,11 @@ def slug(name: str) -> str:
 
 def concept_windows(records: list[dict]) -> dict[str, dict[str, float]]:
     """{class and "mean": {window end: mean training-batch accuracy}} from a run's metrics.jsonl lines."""
-    windows: dict[int, list[dict]] = {}
-    for r in records:
-        if r.get("split") == "train" and any(k.startswith("concept_acc/") for k in r):
-            windows.setdefault(max(1, math.ceil(r["step"] / WINDOW)) * WINDOW, []).append(r)
-    out: dict[str, dict[str, float]] = {}
-    for end, group in sorted(windows.items()):
-        classes = sorted({k.split("/", 1)[1] for r in group for k in r if k.startswith("concept_acc/")})
-        means = {c: statistics.mean(r[f"concept_acc/{c}"] for r in group if f"concept_acc/{c}" in r) for c in classes}
-        means["mean"] = statistics.mean(means.values())
-        for name, value in means.items():
-            out.setdefault(name, {})[str(end)] = round(value, 4)
-    return out
+    from conceptact.experiments.report.concept_learning import accuracy_windows
+
+    return {
+        c: {end: round(v, 4) for end, v in by_end.items()} for c, by_end in accuracy_windows(records, WINDOW).items()
+    }
 
 
 def job(spec: dict) -> dict:
@@ -202,7 +195,7 @@ def main() -> int:
     from conceptact.data import LeRobotDataset
     from conceptact.training import TrainConfig, apply_overrides
     from conceptact.training.setup import simulated_task
-    from conceptact.workers import each_in_processes, worker_count
+    from conceptact.workers import map_in_processes, worker_count
 
     plan = list(REFERENCES)
     for item in args.variant:
@@ -237,13 +230,7 @@ def main() -> int:
                         "result": str(result),
                     }
                 )
-    workers = worker_count(len(specs), args.workers)
-    if workers > 1:
-        for _ in each_in_processes(job, specs, workers):
-            pass
-    else:
-        for spec in specs:
-            job(spec)
+    map_in_processes(job, specs, worker_count(len(specs), args.workers))
     print(table(args.out))
     return 0
 

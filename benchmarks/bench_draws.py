@@ -267,7 +267,7 @@ def main() -> None:
         return
     from conceptact.atomic import atomic_write_bytes
     from conceptact.training import TrainConfig, apply_overrides
-    from conceptact.workers import each_in_processes, worker_count
+    from conceptact.workers import map_in_processes, worker_count
 
     apply_overrides(TrainConfig(datasets=args.dataset), overrides)  # a typo fails now, not in a worker
     root = args.out / args.label
@@ -300,13 +300,7 @@ def main() -> None:
             atomic_write_bytes(root / STOPPED, json.dumps({"why": why}).encode())
             print(f"[{args.label}] stopped: {why}", flush=True)
             break
-        workers = worker_count(len(batch), args.workers)
-        if workers > 1:
-            for _ in each_in_processes(job, batch, workers):
-                pass
-        else:
-            for spec in batch:
-                job(spec)
+        map_in_processes(job, batch, worker_count(len(batch), args.workers))
     print(table(args.out))
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from conceptact.experiments.sweep.results_table import OK
 from conceptact.run_layout import CONFIG_FILE, METRICS_FILE
+from conceptact.training.logger import read_metrics
 
 BINS = 20
 MEAN = "mean"  # the curve of the mean over classes, beside one per class
@@ -40,7 +41,7 @@ def concept_learning(
         for cell, row in task_cells.items():
             run = sweep_dir / "runs" / cell
             try:
-                logged = [json.loads(line) for line in (run / METRICS_FILE).read_text().splitlines() if line.strip()]
+                logged = read_metrics(run)
             except (OSError, ValueError) as e:
                 if row["policy"] in _concept_policies():
                     why = f"{METRICS_FILE} unreadable: {type(e).__name__}: {e}"
@@ -58,20 +59,33 @@ def concept_learning(
         width = max(1, math.ceil(last / BINS))
         by_method: dict[str, dict] = {}
         for row, train in records.values():
-            windows: dict[int, list[dict]] = {}
-            for r in train:
-                windows.setdefault(max(1, math.ceil(r["step"] / width)) * width, []).append(r)
             curves = by_method.setdefault(row["method"], {})
-            for end, group in sorted(windows.items()):
-                classes = sorted({k[len(PREFIX) :] for r in group for k in r if k.startswith(PREFIX)})
-                means = {c: _mean([r[PREFIX + c] for r in group if r.get(PREFIX + c) is not None]) for c in classes}
-                means = {c: v for c, v in means.items() if v is not None}
-                if means:
-                    means[MEAN] = sum(means.values()) / len(means)
-                for curve, value in means.items():
-                    curves.setdefault(curve, {}).setdefault(str(end), []).append(value)
+            for curve, by_end in accuracy_windows(train, width).items():
+                for end, value in by_end.items():
+                    curves.setdefault(curve, {}).setdefault(end, []).append(value)
         out[task] = {"chance": chance, "methods": {m: by_method[m] for m in methods if m in by_method}}
     return out, excluded
+
+
+def accuracy_windows(records: list[dict], width: int) -> dict[str, dict[str, float]]:
+    """One run's training-batch concept accuracy in windows of ``width`` steps, from its metrics.jsonl records:
+    ``{class and "mean": {window end: the mean of the class's logged values in the window}}``, the ends as
+    strings (JSON keys). Validation records and records without a concept accuracy are left out.
+    """
+    windows: dict[int, list[dict]] = {}
+    for r in records:
+        if r.get("split") == "train" and any(k.startswith(PREFIX) for k in r):
+            windows.setdefault(max(1, math.ceil(r["step"] / width)) * width, []).append(r)
+    out: dict[str, dict[str, float]] = {}
+    for end, group in sorted(windows.items()):
+        classes = sorted({k[len(PREFIX) :] for r in group for k in r if k.startswith(PREFIX)})
+        means = {c: _mean([r[PREFIX + c] for r in group if r.get(PREFIX + c) is not None]) for c in classes}
+        means = {c: v for c, v in means.items() if v is not None}
+        if means:
+            means[MEAN] = sum(means.values()) / len(means)
+        for curve, value in means.items():
+            out.setdefault(curve, {})[str(end)] = value
+    return out
 
 
 def _mean(values: list[float]) -> float | None:
