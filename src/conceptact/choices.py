@@ -26,6 +26,18 @@ def check_choice(where: str, value: Any, choices: Any, optional: bool = False) -
         raise ValueError(f"{where}={value!r}: expected one of {list(allowed)}" + (" or None" if optional else ""))
 
 
+MAX_NOISE_DEG = 10.0  # demonstrator noise (collect --noise): beyond a few degrees the demonstrator fails
+
+
+def check_noise(where: str, value: Any) -> float:
+    """Demonstrator noise in degrees as a float, or ``ValueError`` naming ``where`` (``"--noise "``,
+    ``"sweep [data] noise="``) unless it is a number between 0 (off) and ``MAX_NOISE_DEG``.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= MAX_NOISE_DEG:
+        raise ValueError(f"{where}{value!r}: expected degrees between 0 (off) and {MAX_NOISE_DEG:g}")
+    return float(value)
+
+
 def check_fields(where: str, data: Any, cls: type, what: str = "field") -> None:
     """Raise ``ValueError`` naming ``where`` and every key of ``data`` that is not a field of dataclass ``cls``."""
     known = {f.name for f in dataclasses.fields(cls)}

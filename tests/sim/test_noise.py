@@ -120,3 +120,12 @@ def test_ensure_demonstrations_does_not_reuse_data_of_another_noise(tmp_path, ca
 
 def _config(env):
     return env.task.configuration("cube-green-1")
+
+
+@pytest.mark.parametrize("noise", [-1.0, 10.5, True, "1"])
+def test_collect_refuses_a_noise_outside_its_range_before_writing_anything(tmp_path, noise):
+    from conceptact.sim.collect import collect_demonstrations
+
+    with pytest.raises(ValueError, match=r"--noise .*: expected degrees between 0 \(off\) and 10"):
+        collect_demonstrations("sorting", tmp_path / "out", configs=["cube-green-1"], noise=noise, progress=False)
+    assert not (tmp_path / "out").exists()

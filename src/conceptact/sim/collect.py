@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from conceptact.choices import check_noise
 from conceptact.constants import ACTION, OBS_STATE, image_key
 
 MAX_ATTEMPTS = 5  # per episode, before giving up on a configuration
@@ -198,9 +199,7 @@ def collect_demonstrations(
         raise FileExistsError(f"{out}: already exists; pass --overwrite to replace it")
     if episodes_per_config < 1:
         raise ValueError(f"--episodes-per-config must be >= 1, got {episodes_per_config}")
-    if not (isinstance(noise, (int, float)) and 0.0 <= noise <= 10.0):
-        raise ValueError(f"--noise {noise!r}: expected degrees between 0 (off) and 10")
-    noise = float(noise)
+    noise = check_noise("--noise ", noise)
     env = make_env(task, rule=rule, image_size=tuple(image_size), terminate_on_success=False)
     try:
         chosen = select_configurations(env.task, split, configs)

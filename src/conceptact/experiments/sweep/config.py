@@ -47,7 +47,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from conceptact.choices import Method, Preset, TaskName, check_choice, check_fields
+from conceptact.choices import Method, Preset, TaskName, check_choice, check_fields, check_noise
 from conceptact.evaluation.config import EvalConfig
 
 if sys.version_info >= (3, 11):
@@ -275,9 +275,7 @@ def _data_spec(data: dict[str, Any]) -> DataSpec:
         spec.configs = tuple(spec.configs)
     if spec.episodes_per_config < 1:
         raise ValueError(f"sweep [data] episodes_per_config={spec.episodes_per_config}: must be ≥ 1")
-    if isinstance(spec.noise, bool) or not isinstance(spec.noise, (int, float)) or not 0.0 <= spec.noise <= 10.0:
-        raise ValueError(f"sweep [data] noise={spec.noise!r}: expected degrees between 0 (off) and 10")
-    spec.noise = float(spec.noise)
+    spec.noise = check_noise("sweep [data] noise=", spec.noise)
     return spec
 
 
