@@ -29,7 +29,7 @@ from conceptact.training.checkpoint import (
     save_checkpoint,
     set_rng_state,
 )
-from conceptact.training.config import TrainConfig
+from conceptact.training.config import TrainConfig, load_run_config
 from conceptact.training.distributed import (
     DistInfo,
     average_metrics,
@@ -79,8 +79,6 @@ def resume_or_train(cfg: TrainConfig) -> TrainResult:
     train --resume`` does) when it has one, else train it from the start: what a sweep cell or a benchmark
     job runs, so that stopping and starting it again loses at most the steps since its last checkpoint.
     """
-    from conceptact.training.config import load_run_config
-
     run_dir = Path(cfg.out)
     if last_pointer(run_dir).is_file():
         return train(cfg, resume=True, policy_config_dict=load_run_config(run_dir)[1])

@@ -217,7 +217,9 @@ class BesideConceptEncoderLayer(nn.Module):
 
 
 class ClassConceptAttention(nn.Module):
-    """Single-head attention from tokens to one class's C_j concept embeddings."""
+    """Single-head attention from tokens to one class's C_j concept embeddings, in two parts the concept layers
+    combine: ``attention`` (α, per token) and ``values`` (the C_j output values); o^(j) = α @ values.
+    """
 
     def __init__(self, dim: int, num_values: int):
         super().__init__()
@@ -231,11 +233,6 @@ class ClassConceptAttention(nn.Module):
         # An intervention (C,): the attention every token gets instead of its own (None: its own). Not a
         # parameter or buffer, so checkpoints never carry one.
         self.forced: Tensor | None = None
-
-    def forward(self, x: Tensor, queries: Tensor | None = None) -> tuple[Tensor, Tensor]:
-        """The output W_O (α V) + b_O and α; ``queries``: what the queries come from (x, or x plus positions)."""
-        attn = self.attention(x, queries)  # (B, S, C)
-        return attn @ self.values(), attn  # (B, S, D), (B, S, C)
 
     def values(self) -> Tensor:
         """W_O V + b_O (C, D): the output map applied to the C values, since α's rows sum to 1."""
