@@ -5,8 +5,13 @@
 #   benchmarks/draws_levers.sh [OUT]          # OUT defaults to outputs/draws
 #
 # Long runs go from a snapshot of the tree, so that editing the checkout cannot reach a running worker:
-#   git worktree add --detach ../snap HEAD && SNAP=../snap nice -n 10 benchmarks/draws_levers.sh
+#   git worktree add --detach ../snap HEAD && SNAP=../snap setsid nice -n 10 benchmarks/draws_levers.sh > LOG 2>&1 &
 set -euo pipefail
+# Started with setsid, this script leads its session: give the session its nice, which is what ranks it against
+# other sessions where the kernel groups by session (autogroup; conceptact/threads.py, yield_session).
+if [ "$(ps -o sid= -p $$ | tr -d ' ')" = "$$" ] && [ -w /proc/self/autogroup ]; then
+  echo "$(nice)" > /proc/self/autogroup || true
+fi
 OUT=${1:-outputs/draws}
 SNAP=${SNAP:-.}
 PY=${PYTHON:-.venv/bin/python}

@@ -138,3 +138,19 @@ def test_importing_the_package_beside_a_busy_process_leaves_it_a_core():
     policy, threads = out.stdout.split()
     assert policy == "PASSIVE"
     assert int(threads) <= max(1, len(os.sched_getaffinity(0)) - 1)
+
+
+PRINT_AUTOGROUP = "import conceptact; print(open('/proc/self/autogroup').read().strip())"
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/autogroup"), reason="this kernel has no autogroup")
+def test_a_niced_session_leader_gives_its_session_its_nice_and_a_shell_child_does_not():
+    own = open("/proc/self/autogroup").read().strip()
+    cmd = ["nice", "-n", "7", sys.executable, "-c", PRINT_AUTOGROUP]
+    leader = subprocess.run(cmd, start_new_session=True, capture_output=True, text=True, check=True).stdout
+    assert leader.strip().endswith("nice 7")  # setsid nice -n 7: the session ranks as the process does
+    child = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    assert child.strip() == own  # in our session: lowering it would lower its shell too
+    plain = ["nice", "-n", "0", sys.executable, "-c", PRINT_AUTOGROUP]
+    alone = subprocess.run(plain, start_new_session=True, capture_output=True, text=True, check=True).stdout
+    assert alone.strip().endswith("nice 0")  # not nice'd: nothing to give

@@ -16,8 +16,15 @@ beside the ``nice``d ``cpu-paper`` sweep: 40–58 s spinning, 20–25 s on one p
 1000 vs 495 ms, docs/performance.md). So a lone process first looks at how busy its cores are
 (:func:`busy_cores`, a 50 ms sample of ``/proc/stat``) and, where others keep them busy, waits passively on
 the cores left free. Work at a lower priority than this process's (a ``nice``d job beside an
-un-``nice``d command) does not count: the kernel gives this process the cores anyway.
+un-``nice``d command) does not count: the kernel gives this process the cores anyway, within one session.
 ``CONCEPTACT_PROCESSES=1`` says the process is alone and skips the sample.
+
+Where the kernel schedules by session (autogroup, on by default in most distributions), ``nice`` ranks
+processes only inside their session; each session gets its share first. A ``nice -n 19`` eval started with
+``setsid`` took half of both cores from two ``nice -n 10`` training runs of another session (16 against
+31 samples/s each) until its session's autogroup was set to 19. So a ``nice``d process that leads its own
+session (``setsid nice -n 10 conceptact sweep …``) gives the session its nice (:func:`yield_session`);
+one that shares a session with a shell leaves it alone, since that would lower the shell too.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ import time
 from collections.abc import Mapping, MutableMapping
 
 PROCESSES_VAR = "CONCEPTACT_PROCESSES"
+AUTOGROUP = "/proc/self/autogroup"
 SAMPLE_S = 0.05  # long enough for 5 clock ticks (USER_HZ = 100) per core, short beside torch's import
 BUSY_FROM = 0.5  # cores kept busy by others before a lone process stops spinning
 
@@ -130,3 +138,22 @@ def configure(
         # count can still change at run time (the wait policy cannot).
         sys.modules["torch"].set_num_threads(int(applied["OMP_NUM_THREADS"]))
     return applied
+
+
+def yield_session(path: str = AUTOGROUP) -> int | None:
+    """Give this process's session its ``nice`` where the process leads the session and the session's
+    autogroup ranks higher; returns the nice set (None: nothing to do, or no autogroup to set).
+    """
+    try:
+        nice = os.getpriority(os.PRIO_PROCESS, 0)
+        if nice <= 0 or os.getsid(0) != os.getpid():
+            return None
+        with open(path) as f:  # "/autogroup-184 nice 0"
+            current = int(f.read().rsplit("nice", 1)[1])
+        if current >= nice:
+            return None
+        with open(path, "w") as f:
+            f.write(str(nice))
+        return nice
+    except (AttributeError, OSError, ValueError, IndexError):  # no autogroup here: nice means what it says
+        return None
