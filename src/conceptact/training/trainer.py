@@ -103,128 +103,170 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
     optimizer = make_optimizer(policy, device)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, partial(lr_factor, cfg=cfg))
     ema = EMAWeights(policy, cfg.ema_decay) if cfg.ema_decay else None  # what checkpoints and evaluations use
-    averaged = ema.applied if ema is not None else lambda _: contextlib.nullcontext()
-    start, train_time, pending = 0, 0.0, False
+    run = _Run(cfg, run_dir, device, info, data, policy, optimizer, scheduler, ema)
     if resume:
-        start, train_time = _restore(run_dir, policy, optimizer, scheduler, ema)
-        pending = info.is_main and eval_due(cfg, start) and not eval_path(run_dir, start).is_file()
-        if start >= cfg.steps and not pending:
-            last = [r for r in read_metrics(run_dir) if r["split"] == "train"]
-            metrics = last[-1] if last else {}
-            rate = float(metrics.get("samples_per_s", 0.0))
-            return TrainResult(run_dir, start, metrics, rate, last_checkpoint(run_dir), already_complete=True)
+        run.restore()
+        if run.start >= cfg.steps and not run.pending:
+            return run.complete()
     elif info.is_main:
         _prepare_run_dir(run_dir, cfg, policy_config, data)
     barrier(info)
     if info.is_main:
-        record_machine(run_dir, start, device)  # where this stretch of training ran (its cost depends on it)
-    model = DistributedDataParallel(policy) if info.enabled else policy
-    logger = MetricsLogger(run_dir, enabled=info.is_main)
-    sampler = StepBatchSampler(len(data.train), cfg.batch_size, cfg.seed, start, info.rank, info.world_size)
-    loader = DataLoader(
-        data.train,
-        batch_sampler=sampler,
-        num_workers=cfg.num_workers,
-        generator=torch.Generator().manual_seed(cfg.seed),
-        persistent_workers=cfg.num_workers > 0,
-    )
-    if cfg.num_workers == 0:
-        data.train.preload()
-    metrics, rate, ckpt = {}, 0.0, None
-    bar = tqdm(
-        total=cfg.steps, initial=start, disable=not (cfg.progress and info.is_main), unit="step", dynamic_ncols=True
-    )
-    tic, window = time.perf_counter(), 0
-    batches = iter(loader)
+        record_machine(run_dir, run.start, device)  # where this stretch of training ran (its cost depends on it)
+    return run.loop()
 
-    # evaluate() and stop_if_asked() run inside ``with StopRequest() as stop`` below
-    def evaluate(done: int) -> bool:
+
+class _Run:
+    """One run between its steps: the state that a step, an evaluation, a checkpoint and a stop request share."""
+
+    def __init__(
+        self, cfg: TrainConfig, run_dir: Path, device, info: DistInfo, data, policy, optimizer, scheduler, ema
+    ):
+        self.cfg, self.run_dir, self.device, self.info, self.data = cfg, run_dir, device, info, data
+        self.policy, self.optimizer, self.scheduler, self.ema = policy, optimizer, scheduler, ema
+        self.start, self.train_time, self.pending = 0, 0.0, False  # pending: the start step's rollouts are due
+        self.metrics, self.rate, self.ckpt = {}, 0.0, None
+        self.tic, self.window = time.perf_counter(), 0  # the throughput window: training time only
+        self.logger = self.stop = None
+
+    def averaged(self):
+        """The weights that checkpoints and evaluations use (the EMA's, where there is one) put in for a while."""
+        return self.ema.applied(self.policy) if self.ema is not None else contextlib.nullcontext()
+
+    def restore(self) -> None:
+        self.start, self.train_time = _restore(self.run_dir, self.policy, self.optimizer, self.scheduler, self.ema)
+        due = eval_due(self.cfg, self.start) and not eval_path(self.run_dir, self.start).is_file()
+        self.pending = self.info.is_main and due
+
+    def complete(self) -> TrainResult:
+        """A resumed run that had reached its steps: what it ended with."""
+        last = [r for r in read_metrics(self.run_dir) if r["split"] == "train"]
+        metrics = last[-1] if last else {}
+        rate = float(metrics.get("samples_per_s", 0.0))
+        return TrainResult(
+            self.run_dir, self.start, metrics, rate, last_checkpoint(self.run_dir), already_complete=True
+        )
+
+    def loop(self) -> TrainResult:
+        cfg, info = self.cfg, self.info
+        model = DistributedDataParallel(self.policy) if info.enabled else self.policy
+        self.logger = MetricsLogger(self.run_dir, enabled=info.is_main)
+        batches = iter(self.loader())
+        shown = cfg.progress and info.is_main
+        bar = tqdm(total=cfg.steps, initial=self.start, disable=not shown, unit="step", dynamic_ncols=True)
+        self.tic, self.window = time.perf_counter(), 0
+        with StopRequest(enabled=not info.enabled) as self.stop:
+            if self.pending:  # stopped during the rollouts at its checkpoint's step: they come first
+                with self.stop.deferred():
+                    evaluated = self.evaluate(self.start)
+                self.stop_if_asked(self.start, evaluated, saved=True)
+            for step in range(self.start, cfg.steps):
+                with self.stop.deferred():  # a stop asked for now waits for the step to be kept
+                    done = self.step(model, batches, step)
+                    bar.update(1)
+                    if done % cfg.log_every == 0 or done == cfg.steps or "concept_signal" in self.metrics:
+                        self.log_train(done, bar)
+                    if self.data.val is not None and (done % cfg.val_every == 0 or done == cfg.steps):
+                        with self.averaged():
+                            val = validate(self.policy, self.data.val, cfg, self.device)
+                        self.logger.log(done, "val", {**val, "train_time_s": self.train_time})
+                    evaluated = not (eval_due(cfg, done) and info.is_main) or self.evaluate(done)
+                    saved = evaluated and (done % cfg.save_every == 0 or done == cfg.steps)
+                    if saved:
+                        self.ckpt = self.save(done)
+                self.stop_if_asked(done, evaluated, saved)
+        bar.close()
+        self.logger.close()
+        return TrainResult(self.run_dir, cfg.steps, self.metrics, self.rate, self.ckpt or last_checkpoint(self.run_dir))
+
+    def loader(self) -> DataLoader:
+        cfg, info = self.cfg, self.info
+        sampler = StepBatchSampler(
+            len(self.data.train), cfg.batch_size, cfg.seed, self.start, info.rank, info.world_size
+        )
+        loader = DataLoader(
+            self.data.train,
+            batch_sampler=sampler,
+            num_workers=cfg.num_workers,
+            generator=torch.Generator().manual_seed(cfg.seed),
+            persistent_workers=cfg.num_workers > 0,
+        )
+        if cfg.num_workers == 0:
+            self.data.train.preload()
+        return loader
+
+    def step(self, model, batches, step: int) -> int:
+        """One optimiser update (``step`` updates done before it); returns the updates done after it."""
+        step_start = time.perf_counter()
+        policy = self.policy
+        policy.training_step = step  # a λ schedule reads it
+        batch = next(batches)
+        due = concept_signal_due(self.cfg, policy, step + 1)
+        signal = measure_concept_signal(policy, batch) if due else None
+        metrics = train_step(model, policy, self.optimizer, self.scheduler, batch, self.cfg, self.device)
+        if signal is not None:  # measured before the update, on this step's batch
+            metrics["concept_signal"] = signal
+        if self.ema is not None:
+            self.ema.update(policy)
+        self.metrics = average_metrics(metrics, self.info)
+        self.train_time += time.perf_counter() - step_start  # the x-axis of learning curves: no eval, no saving
+        self.window += self.cfg.batch_size
+        return step + 1
+
+    def log_train(self, done: int, bar) -> None:
+        self.rate = self.window / max(time.perf_counter() - self.tic, 1e-9)
+        self.tic, self.window = time.perf_counter(), 0
+        lrs = {f"lr/{g.get('name', i)}": g["lr"] for i, g in enumerate(self.optimizer.param_groups)}
+        self.logger.log(
+            done, "train", {**self.metrics, **lrs, "samples_per_s": self.rate, "train_time_s": self.train_time}
+        )
+        bar.set_postfix(loss=f"{self.metrics['loss']:.3f}", samples_s=f"{self.rate:.1f}")
+
+    def evaluate(self, done: int) -> bool:
         """The evaluation due at ``done``; False if a stop cut its rollouts short or came before them (a resumed
         run runs them first).
         """
-        nonlocal tic
-        if stop.requested:
+        if self.stop.requested:
             return False
         before = rng_state()
         try:
-            with stop.interrupting(), averaged(policy):
-                result = evaluate_in_sim(policy, cfg, data)
+            with self.stop.interrupting(), self.averaged():
+                result = evaluate_in_sim(self.policy, self.cfg, self.data)
         except Interrupted:
             set_rng_state(before)  # as the uninterrupted run's at this point, for the rerun after the resume
             return False
-        atomic_write_bytes(eval_path(run_dir, done), json.dumps(result.to_dict(), indent=2).encode())
-        logger.log(done, "eval", {**result.summary(), "wall_time_s": result.wall_time_s, "train_time_s": train_time})
-        tic = time.perf_counter()  # the throughput window measures training only
+        atomic_write_bytes(eval_path(self.run_dir, done), json.dumps(result.to_dict(), indent=2).encode())
+        summary = {**result.summary(), "wall_time_s": result.wall_time_s, "train_time_s": self.train_time}
+        self.logger.log(done, "eval", summary)
+        self.tic = time.perf_counter()  # the throughput window measures training only
         return True
 
-    def save(done: int) -> Path | None:
+    def save(self, done: int) -> Path | None:
         path = None
-        if info.is_main:
-            with averaged(policy) as raw:  # raw: the copy of the stepped float weights kept while the average is in
+        if self.info.is_main:
+            with self.averaged() as raw:  # raw: the copy of the stepped float weights kept while the average is in
                 extra = {}
-                if ema is not None:  # non-float entries are not averaged: the policy's own are the raw ones
-                    extra = {"ema": ema.state_dict(), "raw_policy": {**policy.state_dict(), **raw}}
-                path = save_checkpoint(
-                    run_dir, done, policy, optimizer, scheduler, training_data(cfg), train_time, extra
-                )
-            if cfg.keep_checkpoints:
-                prune_checkpoints(run_dir, cfg.keep_checkpoints)
-        barrier(info)
+                if self.ema is not None:  # non-float entries are not averaged: the policy's own are the raw ones
+                    extra = {"ema": self.ema.state_dict(), "raw_policy": {**self.policy.state_dict(), **raw}}
+                state = (self.policy, self.optimizer, self.scheduler)
+                path = save_checkpoint(self.run_dir, done, *state, training_data(self.cfg), self.train_time, extra)
+            if self.cfg.keep_checkpoints:
+                prune_checkpoints(self.run_dir, self.cfg.keep_checkpoints)
+        barrier(self.info)
         return path
 
-    def stop_if_asked(done: int, evaluated: bool, saved: bool) -> None:
+    def stop_if_asked(self, done: int, evaluated: bool, saved: bool) -> None:
         """Asked to stop during step ``done``: keep it, then stop as asked. A previous handler that lets the run
         go on gets the evaluation that the stop cut short run again.
         """
-        nonlocal ckpt
-        while stop.requested:
+        while self.stop.requested:
             if not saved:
-                ckpt, saved = save(done), True
-            logger.flush()
-            stop.deliver()
+                self.ckpt, saved = self.save(done), True
+            self.logger.flush()
+            self.stop.deliver()
             if not evaluated:
-                with stop.deferred():
-                    evaluated = evaluate(done)
-
-    with StopRequest(enabled=not info.enabled) as stop:
-        if pending:  # stopped during the rollouts at its checkpoint's step: they come first
-            with stop.deferred():
-                evaluated = evaluate(start)
-            stop_if_asked(start, evaluated, saved=True)
-        for step in range(start, cfg.steps):
-            with stop.deferred():  # a stop asked for now waits for the step to be kept
-                step_start = time.perf_counter()
-                policy.training_step = step  # steps done before this update: a λ schedule reads it
-                batch = next(batches)
-                signal = measure_concept_signal(policy, batch) if concept_signal_due(cfg, policy, step + 1) else None
-                metrics = train_step(model, policy, optimizer, scheduler, batch, cfg, device)
-                if signal is not None:  # measured before the update, on this step's batch
-                    metrics["concept_signal"] = signal
-                if ema is not None:
-                    ema.update(policy)
-                metrics = average_metrics(metrics, info)
-                train_time += time.perf_counter() - step_start  # the x-axis of learning curves: no eval, no saving
-                done = step + 1
-                window += cfg.batch_size
-                bar.update(1)
-                if done % cfg.log_every == 0 or done == cfg.steps or "concept_signal" in metrics:
-                    rate = window / max(time.perf_counter() - tic, 1e-9)
-                    tic, window = time.perf_counter(), 0
-                    lrs = {f"lr/{g.get('name', i)}": g["lr"] for i, g in enumerate(optimizer.param_groups)}
-                    logger.log(done, "train", {**metrics, **lrs, "samples_per_s": rate, "train_time_s": train_time})
-                    bar.set_postfix(loss=f"{metrics['loss']:.3f}", samples_s=f"{rate:.1f}")
-                if data.val is not None and (done % cfg.val_every == 0 or done == cfg.steps):
-                    with averaged(policy):
-                        val = validate(policy, data.val, cfg, device)
-                    logger.log(done, "val", {**val, "train_time_s": train_time})
-                evaluated = not (eval_due(cfg, done) and info.is_main) or evaluate(done)
-                saved = evaluated and (done % cfg.save_every == 0 or done == cfg.steps)
-                if saved:
-                    ckpt = save(done)
-            stop_if_asked(done, evaluated, saved)
-    bar.close()
-    logger.close()
-    return TrainResult(run_dir, cfg.steps, metrics, rate, ckpt or last_checkpoint(run_dir))
+                with self.stop.deferred():
+                    evaluated = self.evaluate(done)
 
 
 def make_optimizer(policy, device: torch.device) -> torch.optim.AdamW:
