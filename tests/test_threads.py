@@ -143,7 +143,7 @@ def test_importing_the_package_beside_a_busy_process_leaves_it_a_core():
 PRINT_AUTOGROUP = "import conceptact; print(open('/proc/self/autogroup').read().strip())"
 
 
-@pytest.mark.skipif(not os.path.exists("/proc/self/autogroup"), reason="this kernel has no autogroup")
+@pytest.mark.skipif(not os.access("/proc/self/autogroup", os.W_OK), reason="no autogroup this process may set")
 def test_a_niced_session_leader_gives_its_session_its_nice_and_a_shell_child_does_not():
     own = open("/proc/self/autogroup").read().strip()
     cmd = ["nice", "-n", "7", sys.executable, "-c", PRINT_AUTOGROUP]

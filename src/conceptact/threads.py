@@ -152,8 +152,13 @@ def yield_session(path: str = AUTOGROUP) -> int | None:
             current = int(f.read().rsplit("nice", 1)[1])
         if current >= nice:
             return None
-        with open(path, "w") as f:
-            f.write(str(nice))
-        return nice
+        for _ in range(2):
+            try:
+                with open(path, "w") as f:
+                    f.write(str(nice))
+                return nice
+            except BlockingIOError:  # EAGAIN: the kernel takes one change in 100 ms from a non-root user
+                time.sleep(0.11)
+        return None
     except (AttributeError, OSError, ValueError, IndexError):  # no autogroup here: nice means what it says
         return None
