@@ -34,5 +34,6 @@ data() {  # the demo's data (seed 0, three episodes per training configuration) 
 "${DRAWS[@]}" --stop-rule --dataset "$(data 2)" --label noise2
 "${DRAWS[@]}" --stop-rule --dataset "$(data)" --label shift4 --policy.image_shift=4
 "${DRAWS[@]}" --stop-rule --dataset "$(data)" --label shift8 --policy.image_shift=8
-"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label steps7500 --steps 7500
-"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label batch12 --train.batch_size=12
+# L4 within the demo's 30 minutes: about 1.2× the training each (docs/learning.md, the protocol's amendment)
+"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label steps6000 --steps 6000
+"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label batch10 --train.batch_size=10
