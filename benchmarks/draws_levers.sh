@@ -34,6 +34,6 @@ data() {  # the demo's data (seed 0, three episodes per training configuration) 
 "${DRAWS[@]}" --stop-rule --dataset "$(data 2)" --label noise2
 "${DRAWS[@]}" --stop-rule --dataset "$(data)" --label shift4 --policy.image_shift=4
 "${DRAWS[@]}" --stop-rule --dataset "$(data)" --label shift8 --policy.image_shift=8
-# L4 within the demo's 30 minutes: about 1.2× the training each (docs/learning.md, the protocol's amendment)
-"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label steps6000 --steps 6000
-"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label batch10 --train.batch_size=10
+# L4 within the demo's 30 minutes: 1.18× and 1.15× the training (docs/learning.md, the protocol's amendment)
+"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label steps5900 --steps 5900
+"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label batch9 --train.batch_size=9
