@@ -30,10 +30,11 @@ data() {  # the demo's data (seed 0, three episodes per training configuration) 
 
 "${DRAWS[@]}" --dataset "$(data)" --label cpu
 "${DRAWS[@]}" --stop-rule --dataset "$(data 1)" --label noise1
-"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label ema0.999 --train.ema_decay=0.999
-"${DRAWS[@]}" --stop-rule --dataset "$(data 2)" --label noise2
+# L3 before L2 and L1 2°: the missed draws do not localise the object (docs/learning.md, the order's amendment)
 "${DRAWS[@]}" --stop-rule --dataset "$(data)" --label shift4 --policy.image_shift=4
 "${DRAWS[@]}" --stop-rule --dataset "$(data)" --label shift8 --policy.image_shift=8
+"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label ema0.999 --train.ema_decay=0.999
+"${DRAWS[@]}" --stop-rule --dataset "$(data 2)" --label noise2
 # L4 within the demo's 30 minutes: 1.18× and 1.15× the training (docs/learning.md, the protocol's amendment)
 "${DRAWS[@]}" --stop-rule --dataset "$(data)" --label steps5900 --steps 5900
 "${DRAWS[@]}" --stop-rule --dataset "$(data)" --label batch9 --train.batch_size=9
