@@ -16,14 +16,12 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from conceptact.machine import record_machine
-from conceptact.policies import load_policy, make_policy
+from conceptact.policies import make_policy
 from conceptact.policies.common.pretrained import atomic_write_bytes
-from conceptact.run_layout import CHECKPOINTS_DIR, CONFIG_FILE, METRICS_FILE, eval_path, eval_paths, last_pointer
+from conceptact.run_layout import eval_path, last_pointer
 from conceptact.seeding import set_seed
 from conceptact.training.checkpoint import (
-    POLICY_DIR,
     last_checkpoint,
-    load_training_state,
     prune_checkpoints,
     rng_state,
     save_checkpoint,
@@ -40,6 +38,7 @@ from conceptact.training.distributed import (
 )
 from conceptact.training.ema import EMAWeights
 from conceptact.training.logger import MetricsLogger, read_metrics
+from conceptact.training.run_dir import prepare_run_dir, restore
 from conceptact.training.sampler import StepBatchSampler
 from conceptact.training.setup import (
     build_run_data,
@@ -109,7 +108,7 @@ def _train(cfg, run_dir, device, info: DistInfo, resume, policy_config_dict) -> 
         if run.start >= cfg.steps and not run.pending:
             return run.complete()
     elif info.is_main:
-        _prepare_run_dir(run_dir, cfg, policy_config, data)
+        prepare_run_dir(run_dir, cfg, policy_config, data)
     barrier(info)
     if info.is_main:
         record_machine(run_dir, run.start, device)  # where this stretch of training ran (its cost depends on it)
@@ -134,7 +133,7 @@ class _Run:
         return self.ema.applied(self.policy) if self.ema is not None else contextlib.nullcontext()
 
     def restore(self) -> None:
-        self.start, self.train_time = _restore(self.run_dir, self.policy, self.optimizer, self.scheduler, self.ema)
+        self.start, self.train_time = restore(self.run_dir, self.policy, self.optimizer, self.scheduler, self.ema)
         due = eval_due(self.cfg, self.start) and not eval_path(self.run_dir, self.start).is_file()
         self.pending = self.info.is_main and due
 
@@ -384,57 +383,3 @@ def infer_task(schema) -> str:
             "(TrainConfig.eval.task)"
         )
     return task
-
-
-def _prepare_run_dir(run_dir: Path, cfg: TrainConfig, policy_config, data) -> None:
-    if (run_dir / CHECKPOINTS_DIR).exists():
-        raise FileExistsError(
-            f"{run_dir}: already holds a run; use --resume {run_dir} to continue it or choose another --out"
-        )
-    run_dir.mkdir(parents=True, exist_ok=True)
-    saved = {
-        "train": cfg.to_dict(),
-        "policy": policy_config.to_dict(),
-        "episodes": {"train": data.train_episodes, "val": data.val_episodes},
-    }
-    atomic_write_bytes(run_dir / CONFIG_FILE, json.dumps(saved, indent=2).encode())
-    (run_dir / METRICS_FILE).unlink(missing_ok=True)
-    _drop_evals_after(run_dir, -1)  # from an attempt killed before its first checkpoint
-
-
-def _restore(run_dir: Path, policy, optimizer, scheduler, ema: EMAWeights | None = None) -> tuple[int, float]:
-    path = last_checkpoint(run_dir)
-    saved = load_policy(path / POLICY_DIR)
-    policy.load_state_dict(saved.state_dict())
-    policy.processor = saved.processor
-    state = load_training_state(path)
-    if ema is not None:
-        if "ema" not in state:
-            raise ValueError(f"{path}: trained without a weight average; resume it with ema_decay=0 as it was trained")
-        ema.load(saved, state["ema"])  # the saved policy is the average
-    if "raw_policy" in state:
-        policy.load_state_dict(state["raw_policy"])  # what the optimiser was stepping
-    optimizer.load_state_dict(state["optimizer"])
-    scheduler.load_state_dict(state["scheduler"])
-    set_rng_state(state["rng"])
-    step = int(state["step"])
-    _drop_evals_after(run_dir, step)
-    logged = _truncate_metrics(run_dir / METRICS_FILE, step)
-    return step, float(state.get("train_time_s", logged))  # checkpoints before it had the log's figure only
-
-
-def _drop_evals_after(run_dir: Path, step: int) -> None:
-    for at, path in eval_paths(run_dir):
-        if at > step:
-            path.unlink()
-
-
-def _truncate_metrics(path: Path, step: int) -> float:
-    """Drop records logged after the checkpoint we resume from (they will be logged again); returns the
-    training time logged by then, so a resumed run's time axis continues where it stopped.
-    """
-    if not path.is_file():
-        return 0.0
-    keep = [r for r in read_metrics(path.parent) if r["step"] <= step]
-    atomic_write_bytes(path, "".join(json.dumps(r) + "\n" for r in keep).encode())
-    return max((float(r.get("train_time_s", 0.0)) for r in keep), default=0.0)
