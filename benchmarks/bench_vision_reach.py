@@ -21,23 +21,29 @@ import torch
 
 from conceptact.constants import OBS_STATE
 from conceptact.evaluation.sensitivity import FRACTIONS, fixed_observations
-from conceptact.training.checkpoint import POLICY_DIR, last_checkpoint
+from conceptact.training.checkpoint import resolve_policy_dir
 
 
-def reach(policy, obs: dict, other: np.ndarray, rows: np.ndarray) -> dict[str, float]:
-    """Mean absolute chunk change on ``rows`` when the images, or the state, come from the ``other`` rows."""
+def swapped_chunks(policy, obs: dict, other: np.ndarray) -> dict:
+    """The chunks (N, T, A) as observed, with the images from the ``other`` rows, and with the state from them."""
+    images = {k: v[other] if k.startswith("observation.images.") else v for k, v in obs.items()}
+    state = {k: v[other] if k == OBS_STATE else v for k, v in obs.items()}
     with torch.no_grad():
-        free = policy.predict_chunk(obs)  # (N, T, A)
-        images = policy.predict_chunk(
-            {k: v[other] if k.startswith("observation.images.") else v for k, v in obs.items()}
-        )
-        state = policy.predict_chunk({k: v[other] if k == OBS_STATE else v for k, v in obs.items()})
-    spread = (free[rows] - free[rows].mean(dim=0)).abs().mean()
-    return {
-        "spread": float(spread),
-        "images": float((images - free)[rows].abs().mean() / spread),
-        "state": float((state - free)[rows].abs().mean() / spread),
-    }
+        return {
+            "free": policy.predict_chunk(obs),
+            "images": policy.predict_chunk(images),
+            "state": policy.predict_chunk(state),
+        }
+
+
+def reach(chunks: dict, rows: np.ndarray) -> dict[str, float]:
+    """Mean absolute chunk change on ``rows`` when swapped, as a share of the free chunks' spread there."""
+    free = chunks["free"][rows]
+    spread = (free - free.mean(dim=0)).abs().mean()
+    out = {"spread": float(spread)}
+    for what in ("images", "state"):
+        out[what] = float((chunks[what][rows] - free).abs().mean() / spread)
+    return out
 
 
 def main() -> None:
@@ -54,8 +60,8 @@ def main() -> None:
     print("label: change when swapped, as a share of the chunks' spread (all phases; first frame)")
     for spec in args.checkpoint:
         label, _, run = spec.partition("=")
-        policy = load_policy(last_checkpoint(Path(run)) / POLICY_DIR).eval()
-        a, f = reach(policy, obs, other, every), reach(policy, obs, other, first)
+        chunks = swapped_chunks(load_policy(resolve_policy_dir(run)).eval(), obs, other)
+        a, f = reach(chunks, every), reach(chunks, first)
         print(
             f"{label}: images {a['images']:.3f}; {f['images']:.3f}   state {a['state']:.3f}; {f['state']:.3f}   "
             f"(spread {a['spread']:.2f}; {f['spread']:.2f})",
