@@ -51,13 +51,19 @@ def parse() -> tuple[argparse.Namespace, list[str]]:
         help="write LABEL's ranges (in --out) into the package's draw_ranges.json, for make demo's summary",
     )
     p.add_argument(
+        "--combine",
+        nargs="+",
+        metavar="LABEL",
+        help="BASE LEVER...: print the protocol's combination of the levers (one argument per line), or nothing",
+    )
+    p.add_argument(
         "--stop-rule",
         action="store_true",
         help="seed by seed; stop the lever once it cannot win (docs/learning.md, 'Order and stopping')",
     )
     args, overrides = p.parse_known_args()
-    if args.table is None and args.ship is None and (not args.dataset or not args.label):
-        p.error("--dataset and --label are required (or --table OUT, or --ship LABEL)")
+    if args.table is None and args.ship is None and args.combine is None and (not args.dataset or not args.label):
+        p.error("--dataset and --label are required (or --table OUT, --ship LABEL, --combine)")
     return args, overrides
 
 
@@ -216,6 +222,68 @@ def should_stop(out: Path, label: str, seeds: list[int], methods: list[str], tar
     )
 
 
+def ranking(records: list[dict], part: str = "train_configs") -> tuple[float, float, float]:
+    """The protocol's criteria in order, each the worse method's: lowest grasp, median success, median score."""
+    methods = {r["method"] for r in records}
+
+    def worst_median(key: str) -> float:
+        return min(statistics.median(r[part][key] for r in records if r["method"] == m) for m in methods)
+
+    return lowest_grasp(records, part), worst_median("success_rate"), worst_median("mean_score")
+
+
+def settings(records: list[dict]) -> dict:
+    """What a recipe changes: its data, its steps and its overrides (the same in every draw of a label)."""
+    (dataset,) = {tuple(r["datasets"]) for r in records}
+    (steps,) = {r["steps"] for r in records}
+    (overrides,) = {tuple(r["overrides"]) for r in records}
+    return {"datasets": list(dataset), "steps": steps, "overrides": list(overrides)}
+
+
+def family(lever: dict, base: dict) -> str:
+    """Which of the protocol's levers a recipe is a setting of: the noise (its data), L4 (steps or batch: the
+    two together would pass the demo's time), or the field it overrides (shift, EMA, state dropout)."""
+    keys = sorted(o.split("=", 1)[0] for o in lever["overrides"] if o not in base["overrides"])
+    if lever["datasets"] != base["datasets"]:
+        keys.append("data")
+    if lever["steps"] != base["steps"] or "--train.batch_size" in keys:
+        keys = [k for k in keys if k != "--train.batch_size"] + ["L4"]
+    return "+".join(sorted(keys))
+
+
+def combination(out: Path, base: str, levers: list[str], target: float = 0.9) -> tuple[list[str], str]:
+    """The protocol's combination (docs/learning.md, 'L4 within the demo's time, and the combination'): the
+    bench_draws arguments to run, or [] with the reason none is run. Every lever whose figure beats the base's
+    joins it, at the better of its settings by the protocol's criteria."""
+    by_label: dict[str, list[dict]] = {}
+    for r in read_records(out):
+        by_label.setdefault(r["label"], []).append(r)
+    if base not in by_label:
+        raise SystemExit(f"--combine: no draw records for the base {base!r} in {out}")
+    base_settings, base_figure = settings(by_label[base]), lowest_grasp(by_label[base])
+    ran = [lv for lv in levers if lv in by_label]
+    on_target = [lv for lv in ran if not (out / lv / STOPPED).exists() and lowest_grasp(by_label[lv]) >= target]
+    if on_target:
+        return [], f"{', '.join(on_target)} met the {target:.0%} target alone: no combination is run"
+    best: dict[str, str] = {}
+    for lv in ran:
+        if lowest_grasp(by_label[lv]) <= base_figure:
+            continue
+        fam = family(settings(by_label[lv]), base_settings)
+        if fam not in best or ranking(by_label[lv]) > ranking(by_label[best[fam]]):
+            best[fam] = lv
+    if len(best) < 2:
+        beating = ", ".join(best.values()) or "none"
+        return [], f"levers beating {base}'s {base_figure:.0%}: {beating}; nothing to combine"
+    chosen = [settings(by_label[lv]) for lv in best.values()]
+    datasets = next((c["datasets"] for c in chosen if c["datasets"] != base_settings["datasets"]), None)
+    steps = next((c["steps"] for c in chosen if c["steps"] != base_settings["steps"]), base_settings["steps"])
+    overrides = list(dict.fromkeys(o for c in chosen for o in c["overrides"]))
+    args = [a for d in datasets or base_settings["datasets"] for a in ("--dataset", d)]
+    args += ["--steps", str(steps), *overrides]
+    return args, f"combining {', '.join(sorted(best.values()))} (each beats {base}'s {base_figure:.0%})"
+
+
 def ship(out: Path, label: str, ranges_file: Path | None = None) -> dict:
     """Write ``label``'s draws as the demo's expected ranges (draw_ranges.json), replacing that recipe's entry."""
     from conceptact.atomic import atomic_write_bytes
@@ -258,6 +326,12 @@ def main() -> None:
     args, overrides = parse()
     if args.ship is not None:
         ship(args.out, args.ship)
+        return
+    if args.combine is not None:
+        combo, why = combination(args.out, args.combine[0], args.combine[1:])
+        print(why, file=sys.stderr)
+        if combo:
+            print("\n".join(combo))
         return
     if args.table is not None:
         print(table(args.table))

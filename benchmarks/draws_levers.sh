@@ -40,3 +40,9 @@ data() {  # the demo's data (seed 0, three episodes per training configuration) 
 # L4 within the demo's 30 minutes: 1.18× and 1.15× the training (docs/learning.md, the protocol's amendment)
 "${DRAWS[@]}" --stop-rule --dataset "$(data)" --label steps5900 --steps 5900
 "${DRAWS[@]}" --stop-rule --dataset "$(data)" --label batch9 --train.batch_size=9
+# No single lever on target: every lever beating L0, each at its better setting, together (bench_draws.py --combine)
+mapfile -t COMBO < <("$PY" benchmarks/bench_draws.py --out "$OUT" --combine cpu \
+  noise1 shift4 statedrop0.5 shift8 ema0.999 noise2 steps5900 batch9)
+if [ "${#COMBO[@]}" -gt 0 ]; then
+  "${DRAWS[@]}" --stop-rule "${COMBO[@]}" --label combined
+fi

@@ -116,3 +116,48 @@ def test_make_demos_defaults_are_a_shipped_recipe():
     entry = matching_entry(asdict(DemoConfig()), load_ranges())
     assert entry is not None and len(entry["seeds"]) >= 5
     assert set(entry["methods"]) == set(DemoConfig().methods)
+
+
+def lever(out: Path, label: str, grasps: list[float], success: float | None = None, **settings) -> None:
+    """A recipe's draws (ACT and ConceptACT alike) with its data, steps and overrides."""
+    for seed, grasp in enumerate(grasps):
+        for method in METHODS:
+            record(out, label, seed, method, grasp)
+            path = out / label / f"s{seed}_{method}.json"
+            r = json.loads(path.read_text())
+            if success is not None:
+                r["train_configs"]["success_rate"] = success
+            r.update({"datasets": ["demo"], "steps": 5000, "overrides": []} | settings)
+            path.write_text(json.dumps(r))
+
+
+def test_the_combination_takes_every_lever_beating_the_base_at_its_better_setting(tmp_path):
+    lever(tmp_path, "cpu", [0.25, 1.0, 0.9])
+    lever(tmp_path, "noise1", [0.9, 0.05], datasets=["noise1"])  # below the base: left out
+    lever(tmp_path, "noise2", [0.5, 0.6, 0.7], datasets=["noise2"])
+    lever(tmp_path, "shift4", [0.5, 0.9, 0.9], success=0.6, overrides=["--policy.image_shift=4"])
+    lever(tmp_path, "shift8", [0.5, 0.9, 0.9], success=0.8, overrides=["--policy.image_shift=8"])  # wins on success
+    lever(tmp_path, "ema", [0.25, 0.9, 0.9], overrides=["--train.ema_decay=0.999"])  # ties the base: left out
+    lever(tmp_path, "steps", [0.3, 0.9, 0.9], steps=5900)
+    lever(tmp_path, "batch", [0.6, 0.9, 0.9], overrides=["--train.batch_size=9"])  # L4's better setting
+    levers = ["noise1", "shift4", "ema", "noise2", "shift8", "steps", "batch", "never-ran"]
+    args, why = bench.combination(tmp_path, "cpu", levers)
+    assert args == ["--dataset", "noise2", "--steps", "5000", "--policy.image_shift=8", "--train.batch_size=9"]
+    assert why.startswith("combining batch, noise2, shift8")
+    (tmp_path / "noise2" / bench.STOPPED).write_text("{}")  # stopped, but its figure still beats the base's
+    assert bench.combination(tmp_path, "cpu", levers)[0][:2] == ["--dataset", "noise2"]
+    lever(tmp_path, "batch", [0.28, 0.9, 0.9], overrides=["--train.batch_size=9"])
+    args, _ = bench.combination(tmp_path, "cpu", levers)
+    assert args[2:4] == ["--steps", "5900"] and "--train.batch_size=9" not in args  # now steps is L4's better
+
+
+def test_no_combination_when_a_lever_meets_the_target_or_only_one_beats_the_base(tmp_path):
+    lever(tmp_path, "cpu", [0.25, 1.0])
+    lever(tmp_path, "shift4", [0.5, 0.9], overrides=["--policy.image_shift=4"])
+    args, why = bench.combination(tmp_path, "cpu", ["shift4"])
+    assert args == [] and "shift4" in why and "nothing to combine" in why
+    lever(tmp_path, "ema", [0.9, 0.95], overrides=["--train.ema_decay=0.999"])
+    args, why = bench.combination(tmp_path, "cpu", ["shift4", "ema"])
+    assert args == [] and "ema met the 90% target" in why
+    with pytest.raises(SystemExit, match="base 'L0'"):
+        bench.combination(tmp_path, "L0", ["ema"])
