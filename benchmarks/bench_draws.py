@@ -143,6 +143,19 @@ def read_records(out: Path) -> list[dict]:
     return [json.loads(p.read_text()) for p in sorted(out.glob("*/s*_*.json"))]
 
 
+def records_by_label(out: Path) -> dict[str, list[dict]]:
+    """read_records grouped by recipe."""
+    by_label: dict[str, list[dict]] = {}
+    for r in read_records(out):
+        by_label.setdefault(r["label"], []).append(r)
+    return by_label
+
+
+def complete(out: Path, label: str, records: list[dict], draws: set[tuple[int, str]]) -> bool:
+    """Whether LABEL ran every (seed, method) draw asked for and was not stopped."""
+    return not (out / label / STOPPED).exists() and draws <= {(r["seed"], r["method"]) for r in records}
+
+
 def cpu_of(record: dict) -> str:
     """The CPU the draw trained on (the first machines.jsonl line), short: 'AMD EPYC (avx2)'."""
     from conceptact.machine import machine_label
@@ -193,13 +206,10 @@ def lowest_grasp(records: list[dict], part: str = "train_configs") -> float:
 
 def best_complete(out: Path, seeds: list[int], methods: list[str], but: str) -> tuple[str, float] | None:
     """The completed recipe (every seed × method recorded, not stopped) with the highest lowest grasp."""
-    by_label: dict[str, list[dict]] = {}
-    for r in read_records(out):
-        by_label.setdefault(r["label"], []).append(r)
+    draws = {(s, m) for s in seeds for m in methods}
     best = None
-    for label, records in by_label.items():
-        done = {(r["seed"], r["method"]) for r in records}
-        if label == but or (out / label / STOPPED).exists() or not all((s, m) in done for s in seeds for m in methods):
+    for label, records in records_by_label(out).items():
+        if label == but or not complete(out, label, records, draws):
             continue
         low = lowest_grasp(records)
         if best is None or low > best[1]:
@@ -243,7 +253,7 @@ def settings(records: list[dict]) -> dict:
 def family(lever: dict, base: dict) -> str:
     """Which of the protocol's levers a recipe is a setting of: the noise (its data), L4 (steps or batch: the
     two together would pass the demo's time), or the field it overrides (shift, EMA, state dropout)."""
-    keys = sorted(o.split("=", 1)[0] for o in lever["overrides"] if o not in base["overrides"])
+    keys = [o.split("=", 1)[0] for o in lever["overrides"] if o not in base["overrides"]]
     if lever["datasets"] != base["datasets"]:
         keys.append("data")
     if lever["steps"] != base["steps"] or "--train.batch_size" in keys:
@@ -255,9 +265,7 @@ def combination(out: Path, base: str, levers: list[str], target: float = 0.9) ->
     """The protocol's combination (docs/learning.md, 'L4 within the demo's time, and the combination'): the
     bench_draws arguments to run, or [] with the reason none is run. Every lever whose figure beats the base's
     joins it, at the better of its settings by the protocol's criteria."""
-    by_label: dict[str, list[dict]] = {}
-    for r in read_records(out):
-        by_label.setdefault(r["label"], []).append(r)
+    by_label = records_by_label(out)
     if base not in by_label:
         raise SystemExit(f"--combine: no draw records for the base {base!r} in {out}")
     base_settings, base_figure = settings(by_label[base]), lowest_grasp(by_label[base])
@@ -276,10 +284,12 @@ def combination(out: Path, base: str, levers: list[str], target: float = 0.9) ->
         beating = ", ".join(best.values()) or "none"
         return [], f"levers beating {base}'s {base_figure:.0%}: {beating}; nothing to combine"
     chosen = [settings(by_label[lv]) for lv in best.values()]
-    datasets = next((c["datasets"] for c in chosen if c["datasets"] != base_settings["datasets"]), None)
+    datasets = next(
+        (c["datasets"] for c in chosen if c["datasets"] != base_settings["datasets"]), base_settings["datasets"]
+    )
     steps = next((c["steps"] for c in chosen if c["steps"] != base_settings["steps"]), base_settings["steps"])
     overrides = list(dict.fromkeys(o for c in chosen for o in c["overrides"]))
-    args = [a for d in datasets or base_settings["datasets"] for a in ("--dataset", d)]
+    args = [a for d in datasets for a in ("--dataset", d)]
     args += ["--steps", str(steps), *overrides]
     return args, f"combining {', '.join(sorted(best.values()))} (each beats {base}'s {base_figure:.0%})"
 
