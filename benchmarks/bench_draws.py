@@ -270,7 +270,8 @@ def combination(out: Path, base: str, levers: list[str], target: float = 0.9) ->
         raise SystemExit(f"--combine: no draw records for the base {base!r} in {out}")
     base_settings, base_figure = settings(by_label[base]), lowest_grasp(by_label[base])
     ran = [lv for lv in levers if lv in by_label]
-    on_target = [lv for lv in ran if not (out / lv / STOPPED).exists() and lowest_grasp(by_label[lv]) >= target]
+    draws = {(r["seed"], r["method"]) for r in by_label[base]}  # a lever meets the target over the base's draws
+    on_target = [lv for lv in ran if complete(out, lv, by_label[lv], draws) and lowest_grasp(by_label[lv]) >= target]
     if on_target:
         return [], f"{', '.join(on_target)} met the {target:.0%} target alone: no combination is run"
     best: dict[str, str] = {}
@@ -288,7 +289,7 @@ def combination(out: Path, base: str, levers: list[str], target: float = 0.9) ->
         (c["datasets"] for c in chosen if c["datasets"] != base_settings["datasets"]), base_settings["datasets"]
     )
     steps = next((c["steps"] for c in chosen if c["steps"] != base_settings["steps"]), base_settings["steps"])
-    overrides = list(dict.fromkeys(o for c in chosen for o in c["overrides"]))
+    overrides = list(dict.fromkeys(o for c in [base_settings, *chosen] for o in c["overrides"]))
     args = [a for d in datasets for a in ("--dataset", d)]
     args += ["--steps", str(steps), *overrides]
     return args, f"combining {', '.join(sorted(best.values()))} (each beats {base}'s {base_figure:.0%})"

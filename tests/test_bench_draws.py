@@ -161,3 +161,12 @@ def test_no_combination_when_a_lever_meets_the_target_or_only_one_beats_the_base
     assert args == [] and "ema met the 90% target" in why
     with pytest.raises(SystemExit, match="base 'L0'"):
         bench.combination(tmp_path, "L0", ["ema"])
+
+
+def test_a_lever_meets_the_target_only_over_every_draw_and_the_base_overrides_carry_into_the_combination(tmp_path):
+    lever(tmp_path, "base", [0.25, 1.0, 0.9], overrides=["--policy.chunk_size=10"])
+    lever(tmp_path, "ema", [0.95], overrides=["--policy.chunk_size=10", "--train.ema_decay=0.999"])  # 1 of 3 draws
+    lever(tmp_path, "shift4", [0.5, 0.9, 0.9], overrides=["--policy.chunk_size=10", "--policy.image_shift=4"])
+    args, why = bench.combination(tmp_path, "base", ["ema", "shift4"])
+    assert "met" not in why and why.startswith("combining ema, shift4")
+    assert args[4:] == ["--policy.chunk_size=10", "--train.ema_decay=0.999", "--policy.image_shift=4"]
