@@ -122,7 +122,7 @@ def tiny_demo(tmp_path, **changes) -> DemoConfig:
 
 
 def test_demo_job_writes_its_report(tmp_path):
-    cfg = tiny_demo(tmp_path)
+    cfg = tiny_demo(tmp_path, episodes_per_config=2)  # two episodes: where each policy looks can be measured
     summary = run_demo(cfg)
     saved = json.loads((tmp_path / "demo" / "report" / "summary.json").read_text())
     assert saved["methods"].keys() == {"act", "conceptact"}
@@ -132,6 +132,8 @@ def test_demo_job_writes_its_report(tmp_path):
         assert {"mean_score", "success_rate", "grasp_rate", "episodes", "per_object"} <= set(result)
         assert list(result["per_object"]) == ["red cube"] and result["per_object"]["red cube"]["held_out"]
         assert bool(result["concept_accuracy"]) == (method == "conceptact")
+        for part in ("all", "first"):  # on the training data: images or state swapped between the two episodes
+            assert set(result["reach"][part]) == {"images", "state", "spread"} and result["reach"][part]["spread"] > 0
         run_config = json.loads((tmp_path / "demo" / "runs" / method / "config.json").read_text())
         assert run_config["train"]["eval"]["rule"] == "prose"
         assert json.loads((tmp_path / "demo" / "report" / f"eval_{method}.json").read_text())["rule"] == "prose"
@@ -154,6 +156,7 @@ def test_demo_job_writes_its_report(tmp_path):
     assert "red cube *" in table and "first-query concept accuracy" in table
     md = (tmp_path / "demo" / "report" / "summary.md").read_text()
     assert table in md and "'Every draw'" in md and md.startswith("# conceptact demo: sorting, rule prose, seed 0")
+    assert "Where each policy looks" in md and "where it looks, first frame" in table
     assert "No expected range: these settings differ" in md  # a toy run: no draws were measured there
     assert main(["report", str(tmp_path / "demo")]) == 0  # a demo's output: its summary, not a sweep's error
     # A second run reuses the complete dataset instead of collecting again.

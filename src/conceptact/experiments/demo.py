@@ -7,6 +7,7 @@ Everything lands in one output folder (default ``demo_output/``)::
     runs/<method>/           training runs (config, metrics.jsonl, TensorBoard, checkpoints)
     report/summary.json      {"methods": {m: {mean_score, success_rate, grasp_rate, episodes, per_object,
                                                   concept_accuracy (at the first query),
+                                                  reach (where the policy looks: evaluation/reach.py),
                                                   "train_configs": {the same on training configurations}}},
                               "task", "rule", "wall_time_s", "config"}
     report/training_curves.png, report/concept_curves.png (concept accuracy along the episode),
@@ -25,6 +26,7 @@ from pathlib import Path
 from conceptact.atomic import atomic_write_bytes
 from conceptact.choices import Rule, TaskName, check_choice
 from conceptact.evaluation.config import EvalConfig
+from conceptact.evaluation.reach import LOOKS_AWAY_BELOW, reach_markdown
 from conceptact.experiments.draw_ranges import ranges_markdown
 from conceptact.workers import map_in_processes, worker_count
 
@@ -144,6 +146,8 @@ def summary_markdown(summary: dict) -> str:
             "Each run is one draw of the seed and of the CPU's float rounding; the spread of these figures over "
             "draws is measured in docs/learning.md, section 'Every draw'.",
             "",
+            *reach_markdown({m: r["reach"] for m, r in summary["methods"].items() if r.get("reach")}),
+            "",
             *ranges_markdown(cfg, list(summary["methods"])),
             "",
         ]
@@ -154,7 +158,7 @@ def _method_job(job: tuple) -> tuple[dict, list[dict], dict]:
     """Train one method and evaluate it (a worker's whole share of the demo)."""
     cfg, method, dataset, out = job
     run_dir = train_method(cfg, method, dataset, out / "runs" / method)
-    return evaluate_method(cfg, method, run_dir, out / "report")
+    return evaluate_method(cfg, method, run_dir, out / "report", dataset)
 
 
 class _StepProgress:
@@ -220,11 +224,14 @@ def train_method(cfg: DemoConfig, method: str, dataset: Path, run_dir: Path) -> 
     return run_dir
 
 
-def evaluate_method(cfg: DemoConfig, method: str, run_dir: Path, report: Path) -> tuple[dict, list[dict], dict]:
-    """Held-out configurations (with videos) and training configurations, both without concepts: the summary,
-    the training records, and the concept curves ({} for plain ACT).
+def evaluate_method(
+    cfg: DemoConfig, method: str, run_dir: Path, report: Path, dataset: Path
+) -> tuple[dict, list[dict], dict]:
+    """Held-out configurations (with videos) and training configurations, both without concepts, and where the
+    policy looks on its training data: the summary, the training records, and the concept curves ({} for ACT).
     """
     from conceptact.evaluation import evaluate_policy
+    from conceptact.evaluation.reach import dataset_reach
     from conceptact.policies import load_policy
     from conceptact.sim import get_task
     from conceptact.training.checkpoint import resolve_policy_dir
@@ -255,6 +262,9 @@ def evaluate_method(cfg: DemoConfig, method: str, run_dir: Path, report: Path) -
         flush=True,
     )
     summary = {**held_out.record(), "train_configs": in_dist.record()}
+    reach = dataset_reach(policy.eval(), dataset)
+    if reach is not None:  # a one-episode toy dataset has no episode to swap with
+        summary["reach"] = reach
     beliefs = {"held-out": held_out.concept_curve(), "training configs": in_dist.concept_curve()}
     return summary, read_metrics(run_dir), beliefs
 
@@ -276,6 +286,13 @@ def format_table(summary: dict) -> str:
             )
         rows.append(f"{method:<14}{cells[0]}  {cells[1]}")
     rows.append(f"wall time {summary['wall_time_s'] / 60:.1f} min")
+    looks = [(m, r["reach"]["first"]) for m, r in summary["methods"].items() if r.get("reach")]
+    if looks:
+        rows.append("where it looks, first frame (chunk moved by swapping images / state, share of its spread):")
+        for method, f in looks:
+            away = f["images"] < LOOKS_AWAY_BELOW
+            flag = "  ← looks little at the images: reaches from the arm's state" if away else ""
+            rows.append(f"  {method:<12}{f['images']:>6.2f} / {f['state']:.2f}{flag}")
     for method, r in summary["methods"].items():
         for label, part in (("held-out", r), ("training", r.get("train_configs"))):
             if part is not None:
