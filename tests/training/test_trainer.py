@@ -392,3 +392,25 @@ def test_the_concept_signal_is_logged_every_n_steps_and_changes_no_weight(datase
     a, b = _weights(tmp_path / "a"), _weights(tmp_path / "b")
     assert all(torch.equal(a[k], b[k]) for k in a)
     assert measured.step == plain.step == 6
+
+
+def test_where_the_policy_looks_is_logged_every_n_steps_and_at_the_last_and_changes_no_weight(dataset, tmp_path):
+    policy = {**tiny_config(dataset, "x").policy, "dropout": 0.1}  # every step draws from the RNG
+    train(tiny_config(dataset, tmp_path / "a", policy=policy, reach_every=4, log_every=5))
+    train(tiny_config(dataset, tmp_path / "b", policy=policy, reach_every=0))
+    keys = {f"reach/{w}_{p}" for w in ("images", "state") for p in ("first", "all")}
+    measured = {m["step"]: m for m in read_metrics(tmp_path / "a") if m["split"] == "train" and keys & set(m)}
+    assert sorted(measured) == [4, 6]  # every 4 steps and at the last, logged though log_every is 5
+    assert all(keys <= set(m) and all(m[k] >= 0 for k in keys) for m in measured.values())
+    assert any(m[k] > 0 for m in measured.values() for k in keys)  # a random network still moves with its inputs
+    assert not any(keys & set(m) for m in read_metrics(tmp_path / "b"))
+    a, b = _weights(tmp_path / "a"), _weights(tmp_path / "b")
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_reach_needs_two_episodes_and_a_count(tmp_path):
+    one = make_dataset(tmp_path / "one", lengths=(12,))
+    train(tiny_config(one, tmp_path / "run", steps=2, reach_every=1, holdout=0.0))
+    assert not any(any(k.startswith("reach/") for k in m) for m in read_metrics(tmp_path / "run"))
+    with pytest.raises(ValueError, match=r"reach_every=-1: expected N ≥ 0"):
+        tiny_config(one, tmp_path / "bad", reach_every=-1)

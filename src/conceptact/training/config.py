@@ -50,6 +50,12 @@ class TrainConfig:
     # (ConceptPolicy.concept_signal), measured on that step's batch with the RNG put back, so training is
     # unchanged. One measurement costs about a step and a half: 250 keeps it under 1 %. 0: off.
     concept_signal_every: int = 250
+    # Every N steps and at the last, log where the policy looks (`reach/…`, evaluation/reach.py): how far its
+    # chunk moves when the images, or the joint state, of 10 of the first dataset's episodes are swapped
+    # between them, with the weights evaluations use and the RNG put back. A draw whose first-frame images
+    # share stays below 0.7 reaches from the arm's state and misses (docs/learning.md, "Every draw"). About
+    # 1 % of training at 500. 0: off.
+    reach_every: int = 500
     # None takes the preset's value (TRAIN_PRESETS); the saved config records the resolved one.
     warmup_steps: int | None = None  # linear learning-rate warm-up over this many steps
     lr_schedule: str | None = None  # after warm-up: constant, or cosine decay to 0 at `steps`
@@ -100,6 +106,8 @@ class TrainConfig:
                 raise ValueError(f"TrainConfig.{name}={getattr(self, name)}: must be ≥ 1")
         if not isinstance(self.concept_signal_every, int) or self.concept_signal_every < 0:
             raise ValueError(f"TrainConfig.concept_signal_every={self.concept_signal_every!r}: expected N ≥ 0 (0: off)")
+        if not isinstance(self.reach_every, int) or self.reach_every < 0:
+            raise ValueError(f"TrainConfig.reach_every={self.reach_every!r}: expected N ≥ 0 (0: off)")
         if self.keep_checkpoints < 0:
             raise ValueError(f"TrainConfig.keep_checkpoints={self.keep_checkpoints}: must be ≥ 0 (0 keeps all)")
         if self.eval_every < 0:

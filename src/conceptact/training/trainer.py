@@ -15,6 +15,7 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from conceptact.constants import OBS_STATE
 from conceptact.machine import record_machine
 from conceptact.policies import make_policy
 from conceptact.policies.common.pretrained import atomic_write_bytes
@@ -125,6 +126,7 @@ class _Run:
         self.policy, self.optimizer, self.scheduler, self.ema = policy, optimizer, scheduler, ema
         self.start, self.train_time, self.pending = 0, 0.0, False  # pending: the start step's rollouts are due
         self.metrics, self.rate, self.ckpt = {}, 0.0, None
+        self.reach_obs: dict | None | bool = None  # the fixed observations, loaded at the first measurement
         self.tic, self.window = time.perf_counter(), 0  # the throughput window: training time only
         self.logger = self.stop = None
 
@@ -163,7 +165,9 @@ class _Run:
                 with self.stop.deferred():  # a stop asked for now waits for the step to be kept
                     done = self.step(model, batches, step)
                     bar.update(1)
-                    if done % cfg.log_every == 0 or done == cfg.steps or "concept_signal" in self.metrics:
+                    reach = self.reach(done)
+                    self.metrics.update(reach)
+                    if done % cfg.log_every == 0 or done == cfg.steps or "concept_signal" in self.metrics or reach:
                         self.log_train(done, bar)
                     if self.data.val is not None and (done % cfg.val_every == 0 or done == cfg.steps):
                         with self.averaged():
@@ -211,6 +215,32 @@ class _Run:
         self.train_time += time.perf_counter() - step_start  # the x-axis of learning curves: no eval, no saving
         self.window += self.cfg.batch_size
         return step + 1
+
+    def reach(self, done: int) -> dict[str, float]:
+        """Where the policy looks after ``done`` updates (``TrainConfig.reach_every``), as ``reach/…`` metrics;
+        {} when not due, off rank 0, or on a one-episode dataset (no other episode to swap with).
+        """
+        every = self.cfg.reach_every
+        if not every or not (done % every == 0 or done == self.cfg.steps) or not self.info.is_main:
+            return {}
+        from conceptact.evaluation.reach import vision_reach
+        from conceptact.evaluation.sensitivity import FRACTIONS, fixed_observations
+
+        if self.reach_obs is None:
+            obs = fixed_observations(self.cfg.datasets[0], episodes=10)
+            self.reach_obs = obs if len(obs[OBS_STATE]) >= 2 * len(FRACTIONS) else False
+        if self.reach_obs is False:
+            return {}
+        policy = self.policy
+        with torch.random.fork_rng(devices=[policy.device] if policy.device.type == "cuda" else []), self.averaged():
+            policy.eval()
+            try:
+                measured = vision_reach(policy, self.reach_obs)
+            finally:
+                policy.train()
+        return {
+            f"reach/{what}_{part}": measured[part][what] for part in ("first", "all") for what in ("images", "state")
+        }
 
     def log_train(self, done: int, bar) -> None:
         self.rate = self.window / max(time.perf_counter() - self.tic, 1e-9)
