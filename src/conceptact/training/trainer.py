@@ -226,18 +226,19 @@ class _Run:
         from conceptact.evaluation.reach import vision_reach
         from conceptact.evaluation.sensitivity import FRACTIONS, fixed_observations
 
-        if self.reach_obs is None:
-            obs = fixed_observations(self.cfg.datasets[0], episodes=10)
-            self.reach_obs = obs if len(obs[OBS_STATE]) >= 2 * len(FRACTIONS) else False
-        if self.reach_obs is False:
-            return {}
-        policy = self.policy
-        with torch.random.fork_rng(devices=[policy.device] if policy.device.type == "cuda" else []), self.averaged():
-            policy.eval()
-            try:
-                measured = vision_reach(policy, self.reach_obs)
-            finally:
-                policy.train()
+        before = rng_state()  # loading frames and the forward passes should draw nothing; held anyway
+        try:
+            if self.reach_obs is None:
+                obs = fixed_observations(self.cfg.datasets[0], episodes=10)
+                self.reach_obs = obs if len(obs[OBS_STATE]) >= 2 * len(FRACTIONS) else False
+            if self.reach_obs is False:
+                return {}
+            with self.averaged():
+                self.policy.eval()
+                measured = vision_reach(self.policy, self.reach_obs)
+        finally:
+            self.policy.train()
+            set_rng_state(before)
         return {
             f"reach/{what}_{part}": measured[part][what] for part in ("first", "all") for what in ("images", "state")
         }
