@@ -3,6 +3,7 @@ do the draws that miss the object fail to look at it?).
 
     .venv/bin/python benchmarks/bench_vision_reach.py --dataset outputs/demo_noise1 \
         --checkpoint good=outputs/draws/noise1/runs/s0_act --checkpoint missed=outputs/draws/noise1/runs/s3_act
+    .venv/bin/python benchmarks/bench_vision_reach.py --along outputs/draws/noise2/runs/s*_act   # as training logged it
 
 On the fixed observations of ``conceptact.evaluation.sensitivity`` (frames at 0, 25, 50 and 75 % of ten
 training episodes), the images (or the state) of each observation are swapped for those of the next picked
@@ -23,9 +24,14 @@ from conceptact.training.checkpoint import resolve_policy_dir
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--dataset", type=Path, required=True, help="training data of the checkpoints")
-    p.add_argument("--checkpoint", action="append", required=True, metavar="LABEL=RUN_DIR")
+    p.add_argument("--dataset", type=Path, help="training data of the checkpoints")
+    p.add_argument("--checkpoint", action="append", default=[], metavar="LABEL=RUN_DIR")
+    p.add_argument("--along", type=Path, nargs="+", default=[], metavar="RUN_DIR", help="print the runs' logged reach")
     args = p.parse_args()
+    if args.along:
+        return along(args.along)
+    if not (args.dataset and args.checkpoint):
+        p.error("--dataset and --checkpoint are required (or --along RUN_DIR ...)")
     from conceptact.policies import load_policy
 
     obs = fixed_observations(args.dataset, episodes=10)
@@ -39,6 +45,19 @@ def main() -> None:
             f"(spread {a['spread']:.2f}; {f['spread']:.2f})",
             flush=True,
         )
+
+
+def along(runs: list[Path]) -> None:
+    """Each run's first-frame images / state shares as its training logged them (``reach/…``, ``reach_every``)."""
+    from conceptact.training.logger import read_metrics
+
+    for run in runs:
+        logged = [m for m in read_metrics(run) if "reach/images_first" in m]
+        if not logged:
+            print(f"{run}: no reach logged (older than reach_every, run with it off, or not yet measured)")
+            continue
+        steps = "  ".join(f"{m['step']}: {m['reach/images_first']:.2f} / {m['reach/state_first']:.2f}" for m in logged)
+        print(f"{run} (first frame, images / state)  {steps}", flush=True)
 
 
 if __name__ == "__main__":
