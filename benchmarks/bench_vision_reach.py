@@ -49,14 +49,15 @@ def main() -> None:
 
 def along(runs: list[Path]) -> None:
     """Each run's first-frame images / state shares as its training logged them (``reach/…``, ``reach_every``)."""
+    from conceptact.evaluation.reach import from_metrics
     from conceptact.training.logger import read_metrics
 
     for run in runs:
-        logged = [m for m in read_metrics(run) if "reach/images_first" in m]
+        logged = [(m["step"], r) for m in read_metrics(run) if (r := from_metrics(m)) is not None]
         if not logged:
             print(f"{run}: no reach logged (older than reach_every, run with it off, or not yet measured)")
             continue
-        steps = "  ".join(f"{m['step']}: {m['reach/images_first']:.2f} / {m['reach/state_first']:.2f}" for m in logged)
+        steps = "  ".join(f"{s}: {r['first']['images']:.2f} / {r['first']['state']:.2f}" for s, r in logged)
         print(f"{run} (first frame, images / state)  {steps}", flush=True)
 
 

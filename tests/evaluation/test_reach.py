@@ -5,7 +5,14 @@ import pytest
 import torch
 
 from conceptact.constants import OBS_STATE
-from conceptact.evaluation.reach import LOOKS_AWAY_BELOW, reach_markdown, swap_partners, vision_reach
+from conceptact.evaluation.reach import (
+    LOOKS_AWAY_BELOW,
+    as_metrics,
+    from_metrics,
+    reach_markdown,
+    swap_partners,
+    vision_reach,
+)
 
 CAM = "observation.images.scene"
 
@@ -63,3 +70,11 @@ def test_the_summary_warns_only_for_a_policy_that_looks_away():
     assert "act images 0.67, state 0.85" in text and "conceptact images 1.02" in text
     assert "**act looks little at the images**" in text and "conceptact looks little" not in text
     assert reach_markdown({}) == []
+
+
+def test_a_training_record_carries_the_reach_and_gives_it_back():
+    reach = vision_reach(ReadsOne("state"), observations())
+    record = {"step": 500, "loss": 0.2, **as_metrics(reach)}
+    assert record["reach/images_first"] == reach["first"]["images"] and "reach/spread_all" in record
+    assert from_metrics(record) == reach
+    assert from_metrics({"step": 500, "loss": 0.2}) is None

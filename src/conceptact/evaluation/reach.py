@@ -57,17 +57,30 @@ def vision_reach(policy, observations: dict) -> dict[str, dict[str, float]]:
     return out
 
 
-def dataset_reach(policy, dataset, episodes: int = 10) -> dict[str, dict[str, float]] | None:
-    """``vision_reach`` on ``episodes`` training episodes spread over ``dataset``; None where it holds a single
+def reach_observations(dataset, episodes: int = 10) -> dict | None:
+    """``fixed_observations`` of ``episodes`` episodes spread over ``dataset``, or None where it holds a single
     episode (no other episode to swap with).
     """
     from conceptact.constants import OBS_STATE
     from conceptact.evaluation.sensitivity import fixed_observations
 
     observations = fixed_observations(dataset, episodes=episodes)
-    if len(observations[OBS_STATE]) < 2 * len(FRACTIONS):
+    return observations if len(observations[OBS_STATE]) >= 2 * len(FRACTIONS) else None
+
+
+PARTS, MEASURES = ("first", "all"), ("images", "state", "spread")
+
+
+def as_metrics(reach: dict[str, dict[str, float]]) -> dict[str, float]:
+    """``vision_reach``'s result as a training record's flat ``reach/{measure}_{part}`` metrics."""
+    return {f"reach/{m}_{part}": reach[part][m] for part in PARTS for m in MEASURES}
+
+
+def from_metrics(record: dict) -> dict[str, dict[str, float]] | None:
+    """``as_metrics`` undone: the reach a training record carries, or None where it carries none."""
+    if f"reach/images_{PARTS[0]}" not in record:
         return None
-    return vision_reach(policy, observations)
+    return {part: {m: record[f"reach/{m}_{part}"] for m in MEASURES if f"reach/{m}_{part}" in record} for part in PARTS}
 
 
 def reach_markdown(reach: dict[str, dict]) -> list[str]:

@@ -158,7 +158,7 @@ def _method_job(job: tuple) -> tuple[dict, list[dict], dict]:
     """Train one method and evaluate it (a worker's whole share of the demo)."""
     cfg, method, dataset, out = job
     run_dir = train_method(cfg, method, dataset, out / "runs" / method)
-    return evaluate_method(cfg, method, run_dir, out / "report", dataset)
+    return evaluate_method(cfg, method, run_dir, out / "report")
 
 
 class _StepProgress:
@@ -224,14 +224,13 @@ def train_method(cfg: DemoConfig, method: str, dataset: Path, run_dir: Path) -> 
     return run_dir
 
 
-def evaluate_method(
-    cfg: DemoConfig, method: str, run_dir: Path, report: Path, dataset: Path
-) -> tuple[dict, list[dict], dict]:
+def evaluate_method(cfg: DemoConfig, method: str, run_dir: Path, report: Path) -> tuple[dict, list[dict], dict]:
     """Held-out configurations (with videos) and training configurations, both without concepts, and where the
-    policy looks on its training data: the summary, the training records, and the concept curves ({} for ACT).
+    policy looks on its training data (as its training measured it at the last step, with these weights): the
+    summary, the training records, and the concept curves ({} for ACT).
     """
     from conceptact.evaluation import evaluate_policy
-    from conceptact.evaluation.reach import dataset_reach
+    from conceptact.evaluation.reach import from_metrics
     from conceptact.policies import load_policy
     from conceptact.sim import get_task
     from conceptact.training.checkpoint import resolve_policy_dir
@@ -262,11 +261,12 @@ def evaluate_method(
         flush=True,
     )
     summary = {**held_out.record(), "train_configs": in_dist.record()}
-    reach = dataset_reach(policy.eval(), dataset)
-    if reach is not None:  # a one-episode toy dataset has no episode to swap with
-        summary["reach"] = reach
+    records = read_metrics(run_dir)
+    logged = [r for r in map(from_metrics, records) if r is not None]
+    if logged:  # none on a one-episode toy dataset: no episode to swap with
+        summary["reach"] = logged[-1]
     beliefs = {"held-out": held_out.concept_curve(), "training configs": in_dist.concept_curve()}
-    return summary, read_metrics(run_dir), beliefs
+    return summary, records, beliefs
 
 
 def format_table(summary: dict) -> str:

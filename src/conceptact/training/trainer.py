@@ -15,7 +15,6 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from conceptact.constants import OBS_STATE
 from conceptact.machine import record_machine
 from conceptact.policies import make_policy
 from conceptact.policies.common.pretrained import atomic_write_bytes
@@ -126,7 +125,7 @@ class _Run:
         self.policy, self.optimizer, self.scheduler, self.ema = policy, optimizer, scheduler, ema
         self.start, self.train_time, self.pending = 0, 0.0, False  # pending: the start step's rollouts are due
         self.metrics, self.rate, self.ckpt = {}, 0.0, None
-        self.reach_obs: dict | None | bool = None  # the fixed observations, loaded at the first measurement
+        self.reach_obs: dict | bool | None = None  # the fixed observations (False: too few episodes), loaded once
         self.tic, self.window = time.perf_counter(), 0  # the throughput window: training time only
         self.logger = self.stop = None
 
@@ -223,14 +222,12 @@ class _Run:
         every = self.cfg.reach_every
         if not every or not (done % every == 0 or done == self.cfg.steps) or not self.info.is_main:
             return {}
-        from conceptact.evaluation.reach import vision_reach
-        from conceptact.evaluation.sensitivity import FRACTIONS, fixed_observations
+        from conceptact.evaluation.reach import as_metrics, reach_observations, vision_reach
 
         before = rng_state()  # loading frames and the forward passes should draw nothing; held anyway
         try:
             if self.reach_obs is None:
-                obs = fixed_observations(self.cfg.datasets[0], episodes=10)
-                self.reach_obs = obs if len(obs[OBS_STATE]) >= 2 * len(FRACTIONS) else False
+                self.reach_obs = reach_observations(self.cfg.datasets[0]) or False
             if self.reach_obs is False:
                 return {}
             with self.averaged():
@@ -239,9 +236,7 @@ class _Run:
         finally:
             self.policy.train()
             set_rng_state(before)
-        return {
-            f"reach/{what}_{part}": measured[part][what] for part in ("first", "all") for what in ("images", "state")
-        }
+        return as_metrics(measured)
 
     def log_train(self, done: int, bar) -> None:
         self.rate = self.window / max(time.perf_counter() - self.tic, 1e-9)
