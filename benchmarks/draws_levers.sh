@@ -46,3 +46,6 @@ mapfile -t COMBO < <("$PY" benchmarks/bench_draws.py --out "$OUT" --combine cpu 
 if [ "${#COMBO[@]}" -gt 0 ]; then
   "${DRAWS[@]}" --stop-rule "${COMBO[@]}" --label combined
 fi
+# L6 (amended after L1 2°'s last draw, before any L4 or combined result): the two levers that each held one method
+# on every draw but one, together (docs/learning.md, the protocol's L6)
+"${DRAWS[@]}" --stop-rule --dataset "$(data 2)" --label noise2-shift4 --policy.image_shift=4
