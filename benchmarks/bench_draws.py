@@ -295,34 +295,73 @@ def combination(out: Path, base: str, levers: list[str], target: float = 0.9) ->
     return args, f"combining {', '.join(sorted(best.values()))} (each beats {base}'s {base_figure:.0%})"
 
 
+BATCH = "--train.batch_size="
+
+
+def overrides_off_preset(records: list[dict]) -> list[str]:
+    """The records' overrides that change what the ``cpu`` preset trains, for any of their methods.
+
+    A lever's draws ran the preset plus its overrides; once the preset has taken the lever, the same overrides
+    change nothing and the draws are the preset's own.
+    """
+    from conceptact.policies.registry import make_config
+    from conceptact.training import TrainConfig, apply_overrides
+
+    def trained(cfg: TrainConfig) -> tuple[dict, object]:
+        values = cfg.to_dict()
+        return {k: v for k, v in values.items() if k != "policy"}, make_config(cfg.method, "cpu", **cfg.policy)
+
+    changing = []
+    for override in dict.fromkeys(o for r in records for o in r["overrides"]):
+        if override.startswith(BATCH):
+            continue  # the demo's own setting (DemoConfig.batch_size): the recipe records it
+        for method in sorted({r["method"] for r in records}):
+            base = TrainConfig(method=method, preset="cpu")
+            if trained(apply_overrides(base, [override])) != trained(base):
+                changing.append(override)
+                break
+    return changing
+
+
+def dataset_recipe(dataset: str) -> dict:
+    """What the demo's data settings were for a dataset: its rule, demonstrations per configuration and noise."""
+    from conceptact.data import LeRobotDataset
+
+    ds = LeRobotDataset(dataset, check_videos=False)
+    source = ds.concepts.source or {}
+    configs = len(set(ds.episode_tasks))  # one task string per sorting configuration
+    return {
+        "rule": source.get("rule"),
+        "episodes_per_config": ds.num_episodes // configs,
+        "noise": float(source.get("demonstrator_noise_deg", 0.0)),
+    }
+
+
 def ship(out: Path, label: str, ranges_file: Path | None = None) -> dict:
     """Write ``label``'s draws as the demo's expected ranges (draw_ranges.json), replacing that recipe's entry."""
     from conceptact.atomic import atomic_write_bytes
-    from conceptact.data import LeRobotDataset
     from conceptact.experiments import draw_ranges
 
     path = ranges_file or draw_ranges.RANGES_FILE
     records = [r for r in read_records(out) if r["label"] == label]
     if not records:
         raise SystemExit(f"--ship {label}: no draw records in {out / label}")
-    if any(r["overrides"] for r in records):
+    if changing := overrides_off_preset(records):
         raise SystemExit(
-            f"--ship {label}: its draws ran with overrides {records[0]['overrides']}; ship a recipe once the cpu "
-            "preset is it (the demo runs the preset as it is)"
+            f"--ship {label}: its draws ran with {' '.join(changing)}, which the cpu preset does not set; ship a "
+            "recipe once the preset is it (the demo runs the preset as it is)"
         )
     (dataset,) = {d for r in records for d in r["datasets"]}
-    ds = LeRobotDataset(dataset, check_videos=False)
-    source = ds.concepts.source or {}
-    configs = len(set(ds.episode_tasks))  # one task string per sorting configuration
+    data = dataset_recipe(dataset)
     recipe = {
         "task": "sorting",
-        "rule": source.get("rule"),
+        "rule": data["rule"],
         "steps": records[0]["steps"],
-        "batch_size": 8,
+        "batch_size": next((int(o[len(BATCH) :]) for o in records[0]["overrides"] if o.startswith(BATCH)), 8),
         "holdout": 0.0,
-        "episodes_per_config": ds.num_episodes // configs,
+        "episodes_per_config": data["episodes_per_config"],
         "configs": None,  # the demo's data: every training configuration
-        "noise": float(source.get("demonstrator_noise_deg", 0.0)),
+        "noise": data["noise"],
         "policy": {},
         "train_eval_episodes": records[0]["train_configs"]["episodes"],
     }

@@ -15,10 +15,10 @@ spec.loader.exec_module(bench)
 SEEDS, METHODS = [0, 1, 2], ["act", "conceptact"]
 
 
-def record(out: Path, label: str, seed: int, method: str, grasp: float) -> None:
+def record(out: Path, label: str, seed: int, method: str, grasp: float, **fields) -> None:
     part = {"grasp_rate": grasp, "success_rate": grasp, "mean_score": 3 * grasp, "median_closing_error_mm": 5.0}
     part["episodes"] = 20
-    r = {"label": label, "seed": seed, "method": method, "machines": [], "train_configs": part}
+    r = {"label": label, "seed": seed, "method": method, "machines": [], "train_configs": part, **fields}
     (out / label).mkdir(parents=True, exist_ok=True)
     (out / label / f"s{seed}_{method}.json").write_text(json.dumps(r))
 
@@ -98,12 +98,39 @@ def test_shipped_ranges_reach_the_demo_summary_only_for_the_recipe_measured(tmp_
 
 
 def test_a_lever_with_overrides_is_not_shipped(tmp_path):
-    record(tmp_path, "ema", 0, "act", 0.9)
-    path = tmp_path / "ema" / "s0_act.json"
-    path.write_text(json.dumps({**json.loads(path.read_text()), "overrides": ["--train.ema_decay=0.999"]}))
+    record(tmp_path, "ema", 0, "act", 0.9, overrides=["--train.ema_decay=0.999"])
     with pytest.raises(SystemExit, match="ema_decay"):
         bench.ship(tmp_path, "ema", tmp_path / "ranges.json")
     assert not (tmp_path / "ranges.json").exists()
+
+
+def test_a_lever_ships_once_the_preset_has_taken_it(tmp_path, monkeypatch):
+    from conceptact.policies.act import configuration_act
+
+    out = tmp_path / "draws"
+    for seed in (0, 1):
+        record(out, "shift4", seed, "act", 0.9, overrides=["--policy.image_shift=4"], datasets=["d"], steps=5000)
+    with pytest.raises(SystemExit, match="image_shift=4"):
+        bench.ship(out, "shift4", tmp_path / "ranges.json")
+    cpu = {**configuration_act.PRESETS["cpu"], "image_shift": 4}
+    monkeypatch.setitem(configuration_act.PRESETS, "cpu", cpu)
+    assert bench.overrides_off_preset(bench.read_records(out)) == []
+    eight = out / "shift4" / "s1_act.json"
+    eight.write_text(eight.read_text().replace("image_shift=4", "image_shift=8"))
+    assert bench.overrides_off_preset(bench.read_records(out)) == ["--policy.image_shift=8"]
+
+
+def test_a_batch_lever_ships_as_the_demos_batch_size(tmp_path, monkeypatch):
+    from conceptact.experiments import draw_ranges
+
+    out = tmp_path / "draws"
+    for seed in (0, 1):
+        record(out, "batch9", seed, "act", 0.9, overrides=["--train.batch_size=9"], datasets=["d"], steps=5000)
+    data = {"rule": "prose", "episodes_per_config": 3, "noise": 0.0}
+    monkeypatch.setattr(bench, "dataset_recipe", lambda dataset: data)
+    entry = bench.ship(out, "batch9", tmp_path / "ranges.json")
+    assert entry["recipe"]["batch_size"] == 9 and entry["recipe"]["steps"] == 5000
+    assert draw_ranges.load_ranges(tmp_path / "ranges.json") == [entry]
 
 
 def test_make_demos_defaults_are_a_shipped_recipe():
