@@ -130,9 +130,10 @@ def job(spec: dict) -> dict:
     path = Path(spec["result"])
     atomic_write_bytes(path, json.dumps(record, indent=2).encode())
     tc = record["train_configs"]
+    trained = record["train_time_s"] or wall  # the trainer's own clock runs on across a resume; wall is this call's
     print(
         f"[{spec['label']} s{spec['seed']} {spec['method']}] training configurations: grasp {tc['grasp_rate']:.0%}, "
-        f"success {tc['success_rate']:.0%}, score {tc['mean_score']:.2f}; trained in {wall / 60:.1f} min",
+        f"success {tc['success_rate']:.0%}, score {tc['mean_score']:.2f}; trained in {trained / 60:.1f} min",
         flush=True,
     )
     return record
