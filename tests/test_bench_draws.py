@@ -97,11 +97,15 @@ def test_shipped_ranges_reach_the_demo_summary_only_for_the_recipe_measured(tmp_
     assert other[0].startswith("No expected range") and "(cpu)" in other[0]
 
 
-def test_a_lever_with_overrides_is_not_shipped(tmp_path):
+def test_a_lever_with_overrides_is_not_shipped(tmp_path, monkeypatch):
+    from conceptact.training.config import TRAIN_PRESETS
+
     record(tmp_path, "ema", 0, "act", 0.9, overrides=["--train.ema_decay=0.999"])
     with pytest.raises(SystemExit, match="ema_decay"):
         bench.ship(tmp_path, "ema", tmp_path / "ranges.json")
     assert not (tmp_path / "ranges.json").exists()
+    monkeypatch.setitem(TRAIN_PRESETS, "cpu", {**TRAIN_PRESETS["cpu"], "ema_decay": 0.999})
+    assert bench.overrides_off_preset(bench.read_records(tmp_path)) == []  # the training preset took it
 
 
 def test_a_lever_ships_once_the_preset_has_taken_it(tmp_path, monkeypatch):

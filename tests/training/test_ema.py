@@ -12,6 +12,7 @@ from conceptact.policies import load_policy
 from conceptact.training import TrainConfig, load_run_config, train
 from conceptact.training import trainer as trainer_module
 from conceptact.training.checkpoint import load_training_state
+from conceptact.training.config import TRAIN_PRESETS
 from conceptact.training.ema import ema_decay_at
 
 from .conftest import tiny_config
@@ -134,14 +135,16 @@ def test_a_run_killed_outright_resumes_to_the_uninterrupted_average(dataset, tmp
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
-def test_runs_saved_before_the_average_load_and_resume_as_before(dataset, tmp_path):
+def test_runs_saved_before_the_average_load_and_resume_as_before(dataset, tmp_path, monkeypatch):
     run = tmp_path / "old"
     train(tiny_config(dataset, run, steps=3))
     config = (run / "config.json").read_text()
     assert '"ema_decay": 0.0' in config
     (run / "config.json").write_text(config.replace('"ema_decay": 0.0,', ""))  # as an older version wrote it
+    preset = tiny_config(dataset, run).preset
+    monkeypatch.setitem(TRAIN_PRESETS, preset, {**TRAIN_PRESETS[preset], "ema_decay": 0.999})
     saved, policy_dict = load_run_config(run)
-    assert saved.ema_decay == 0.0
+    assert saved.ema_decay == 0.0  # trained without one, whatever the preset says now
     state = _state_at(run, 3)
     assert "ema" not in state and "raw_policy" not in state
     saved.steps = 4
@@ -151,3 +154,11 @@ def test_runs_saved_before_the_average_load_and_resume_as_before(dataset, tmp_pa
         train(saved, resume=True, policy_config_dict=policy_dict)
     with pytest.raises(ValueError, match="ema_decay=1.0"):
         TrainConfig(ema_decay=1.0)
+
+
+def test_a_preset_can_carry_the_average_and_an_explicit_value_wins(monkeypatch):
+    assert TrainConfig(preset="cpu").ema_decay == TRAIN_PRESETS["cpu"]["ema_decay"] == 0.0
+    monkeypatch.setitem(TRAIN_PRESETS, "cpu", {**TRAIN_PRESETS["cpu"], "ema_decay": 0.999})
+    assert TrainConfig(preset="cpu").ema_decay == 0.999
+    assert TrainConfig(preset="cpu", ema_decay=0.0).ema_decay == 0.0
+    assert TrainConfig(preset="paper").ema_decay == 0.0

@@ -21,8 +21,8 @@ PRECISIONS = ("auto", "fp32", "bf16")
 # Training defaults per preset, for the fields left at None (the policy side of a preset is in
 # policies/act/configuration_act.py). `paper`: ACT's constant rate; `cpu`: see docs/learning.md.
 TRAIN_PRESETS: dict[str, dict[str, Any]] = {
-    "paper": {"lr_schedule": "constant", "warmup_steps": 0},
-    "cpu": {"lr_schedule": "cosine", "warmup_steps": 100},
+    "paper": {"lr_schedule": "constant", "warmup_steps": 0, "ema_decay": 0.0},
+    "cpu": {"lr_schedule": "cosine", "warmup_steps": 100, "ema_decay": 0.0},
 }
 
 
@@ -44,8 +44,9 @@ class TrainConfig:
 
     grad_clip_norm: float = 10.0
     # Exponential moving average of the weights (training/ema.py): checkpoints, evaluations and validation use
-    # the average, the optimiser steps the raw weights. 0: off (runs saved before it existed load as off).
-    ema_decay: float = 0.0
+    # the average, the optimiser steps the raw weights. 0: off; None: the preset's (runs saved before it existed
+    # load as off, whatever the preset now says).
+    ema_decay: float | None = None
     # Concept methods: every N steps log `concept_signal`, ‖∇ λ·L_concept‖ / ‖∇ L_action‖ over the shared trunk
     # (ConceptPolicy.concept_signal), measured on that step's batch with the RNG put back, so training is
     # unchanged. One measurement costs about a step and a half: 250 keeps it under 1 %. 0: off.
@@ -199,4 +200,5 @@ def load_run_config(path: str | Path) -> tuple[TrainConfig, dict[str, Any] | Non
         raise ValueError(f"{path}: not valid JSON ({err})") from err
     if not isinstance(data, dict) or "train" not in data:
         raise ValueError(f"{path}: expected {{'train': {{...}}, 'policy': {{...}}}}")
-    return TrainConfig.from_dict(data["train"], where=str(path)), data.get("policy")
+    train = {"ema_decay": 0.0, **data["train"]} if isinstance(data["train"], dict) else data["train"]
+    return TrainConfig.from_dict(train, where=str(path)), data.get("policy")  # no ema_decay: saved before it existed
