@@ -41,9 +41,12 @@ data() {  # the demo's data (seed 0, three episodes per training configuration) 
 "${DRAWS[@]}" --stop-rule --dataset "$(data)" --label steps5900 --steps 5900
 "${DRAWS[@]}" --stop-rule --dataset "$(data)" --label batch9 --train.batch_size=9
 # No single lever on target: every lever beating L0, each at its better setting, together (bench_draws.py --combine)
-mapfile -t COMBO < <("$PY" benchmarks/bench_draws.py --out "$OUT" --combine cpu \
+# Read from the records by the checkout's own code (the snapshot may predate --combine); a failure stops the chain
+# here rather than skipping the combination.
+combo=$(PYTHONPATH=src "$PY" benchmarks/bench_draws.py --out "$OUT" --combine cpu \
   noise1 shift4 statedrop0.5 shift8 ema0.999 noise2 steps5900 batch9)
-if [ "${#COMBO[@]}" -gt 0 ]; then
+if [ -n "$combo" ]; then
+  mapfile -t COMBO <<< "$combo"
   "${DRAWS[@]}" --stop-rule "${COMBO[@]}" --label combined
 fi
 # L6 (amended after L1 2°'s last draw, before any L4 or combined result): the two levers that each held one method
