@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Every draw (issue 47): the baseline, then each lever alone in the protocol's order, with its stopping rule
-# (docs/learning.md, "Every draw"). Resumable: recorded draws are skipped, a stopped lever stays stopped.
+# (docs/learning.md, "Every draw"). Resumable: recorded draws are skipped, a stopped lever stays stopped, and a
+# lever with no draw left to run collects no data.
 #
 #   benchmarks/draws_levers.sh [OUT]          # OUT defaults to outputs/draws
 #
@@ -28,18 +29,31 @@ data() {  # the demo's data (seed 0, three episodes per training configuration) 
   echo "$dir"
 }
 
+lever() {  # LABEL NOISE ARGS...: a lever's draws under the stopping rule, its data collected only if a draw is left
+  local label=$1 noise=$2 seed method; shift 2
+  [ -f "$OUT/$label/stopped.json" ] && return 0
+  for seed in 0 1 2 3 4; do
+    for method in act conceptact; do
+      if [ ! -f "$OUT/$label/s${seed}_$method.json" ]; then
+        "${DRAWS[@]}" --stop-rule --dataset "$(data "$noise")" --label "$label" "$@"
+        return 0
+      fi
+    done
+  done
+}
+
 "${DRAWS[@]}" --dataset "$(data)" --label cpu
-"${DRAWS[@]}" --stop-rule --dataset "$(data 1)" --label noise1
+lever noise1 1
 # L3 before L2 and L1 2°: the missed draws do not localise the object (docs/learning.md, the order's amendment)
-"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label shift4 --policy.image_shift=4
+lever shift4 "" --policy.image_shift=4
 # L5 (amended after L1 1°): the missed draws reach from the joint state; hide it on half the samples
-"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label statedrop0.5 --policy.state_dropout=0.5
-"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label shift8 --policy.image_shift=8
-"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label ema0.999 --train.ema_decay=0.999
-"${DRAWS[@]}" --stop-rule --dataset "$(data 2)" --label noise2
+lever statedrop0.5 "" --policy.state_dropout=0.5
+lever shift8 "" --policy.image_shift=8
+lever ema0.999 "" --train.ema_decay=0.999
+lever noise2 2
 # L4 within the demo's 30 minutes: 1.18× and 1.15× the training (docs/learning.md, the protocol's amendment)
-"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label steps5900 --steps 5900
-"${DRAWS[@]}" --stop-rule --dataset "$(data)" --label batch9 --train.batch_size=9
+lever steps5900 "" --steps 5900
+lever batch9 "" --train.batch_size=9
 # No single lever on target: every lever beating L0, each at its better setting, together (bench_draws.py --combine)
 # Read from the records by the checkout's own code (the snapshot may predate --combine); a failure stops the chain
 # here rather than skipping the combination.
@@ -51,4 +65,4 @@ if [ -n "$combo" ]; then
 fi
 # L6 (amended after L1 2°'s last draw, before any L4 or combined result): the two levers that each held one method
 # on every draw but one, together (docs/learning.md, the protocol's L6)
-"${DRAWS[@]}" --stop-rule --dataset "$(data 2)" --label noise2-shift4 --policy.image_shift=4
+lever noise2-shift4 2 --policy.image_shift=4
