@@ -3,7 +3,9 @@
 A cell's training time is only comparable with another's on the same kind of machine (the study's ordering
 cells train ≈ 1.2× slower on an AVX2-only CPU than on one with AVX-512 and AMX), and a run resumed in another
 session may continue elsewhere, so each start records the CPU, the instruction sets that decide torch's kernels, the
-threads and the accelerator, with the step it started from.
+threads and the accelerator, with the step it started from. The CPU's family and model go in too: virtual machines
+often name every generation alike ("AMD EPYC"), and a first-generation EPYC trains at under half a later one's
+speed with the same instruction sets.
 """
 
 from __future__ import annotations
@@ -25,14 +27,17 @@ CPU_FEATURES = ("avx2", "avx512f", "avx512_bf16", "amx_bf16")  # what torch's CP
 
 
 def describe_machine(device: torch.device) -> dict:
-    """The CPU, its relevant instruction sets, cores and threads, torch, and the accelerator if one is used."""
+    """The CPU (with its family and model where the OS gives them), its relevant instruction sets, cores and
+    threads, torch, and the accelerator if one is used.
+    """
     import torch  # here, so that the report reads machines.jsonl without loading torch
 
-    model, flags = _cpu_info()
+    info = _cpu_info()
     return {
         "host": platform.node(),
-        "cpu": model or platform.processor() or platform.machine(),
-        "cpu_features": [f for f in CPU_FEATURES if f in flags],
+        "cpu": info["model name"] or platform.processor() or platform.machine(),
+        **({"cpu_generation": info["generation"]} if info["generation"] else {}),
+        "cpu_features": [f for f in CPU_FEATURES if f in info["flags"]],
         "cores": available_cores(),
         "torch_threads": torch.get_num_threads(),
         "torch": torch.__version__,
@@ -71,26 +76,38 @@ def read_machines(run_dir: Path) -> list[dict]:
 
 
 def machine_label(entry: dict) -> str:
-    """Short: the CPU and its widest vector instructions, e.g. ``AMD EPYC (AVX2)``; with a GPU, its name."""
+    """Short: the CPU, its widest vector instructions and its generation where recorded, e.g. ``AMD EPYC (AVX2,
+    family 23 model 1)``; with a GPU, its name. Runs recorded before the generation was have none.
+    """
     features = entry.get("cpu_features") or []
     widest = "AMX" if "amx_bf16" in features else "AVX-512" if "avx512f" in features else "AVX2" if features else ""
-    cpu = f"{entry.get('cpu', '?')}" + (f" ({widest})" if widest else "")
+    details = ", ".join(d for d in (widest, entry.get("cpu_generation")) if d)
+    cpu = f"{entry.get('cpu', '?')}" + (f" ({details})" if details else "")
     device = entry.get("device")
     return cpu if device in (None, "cpu") else f"{device} on {cpu}"
 
 
-def _cpu_info() -> tuple[str | None, set[str]]:
-    """(model name, flags) from /proc/cpuinfo (Linux); (None, empty) elsewhere."""
-    try:
-        text = Path("/proc/cpuinfo").read_text(errors="replace")
-    except OSError:
-        return None, set()
-    model, flags = None, set()
+def _cpu_info(text: str | None = None) -> dict:
+    """The first CPU's ``model name``, ``generation`` ("family F model M", x86) and ``flags`` from /proc/cpuinfo
+    (Linux); None and empty elsewhere.
+    """
+    if text is None:
+        try:
+            text = Path("/proc/cpuinfo").read_text(errors="replace")
+        except OSError:
+            text = ""
+    first: dict[str, str] = {}
     for line in text.splitlines():
-        key, _, value = line.partition(":")
+        key, sep, value = line.partition(":")
         key = key.strip()
-        if key == "model name" and model is None:
-            model = value.strip()
-        elif key == "flags" and not flags:
-            flags = set(value.split())
-    return model, flags
+        if not sep:
+            if first:
+                break  # the blank line after the first CPU's block
+            continue
+        first.setdefault(key, value.strip())
+    family, model = first.get("cpu family"), first.get("model")
+    return {
+        "model name": first.get("model name"),
+        "generation": f"family {family} model {model}" if family and model else None,
+        "flags": set(first.get("flags", "").split()),
+    }

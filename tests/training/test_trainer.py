@@ -267,6 +267,22 @@ def test_machine_labels_name_the_widest_vector_instructions():
     assert machine_label({**xeon, "cpu_features": ["avx2", "avx512f"]}) == "Intel Xeon (AVX-512)"
     assert machine_label({"cpu": "Apple M2", "cpu_features": [], "device": "mps"}) == "mps on Apple M2"
     assert machine_label({**xeon, "device": "NVIDIA H100"}) == "NVIDIA H100 on Intel Xeon (AMX)"
+    zen1 = {"cpu": "AMD EPYC", "cpu_generation": "family 23 model 1", "cpu_features": ["avx2"], "device": "cpu"}
+    assert machine_label(zen1) == "AMD EPYC (AVX2, family 23 model 1)"  # not the same machine as a later EPYC's
+    assert machine_label({**zen1, "cpu_features": []}) == "AMD EPYC (family 23 model 1)"
+
+
+def test_the_cpu_is_read_from_the_first_processor_of_cpuinfo():
+    from conceptact.machine import _cpu_info
+
+    block = "processor\t: {n}\nvendor_id\t: AuthenticAMD\ncpu family\t: {family}\nmodel\t\t: {model}\n"
+    block += "model name\t: AMD EPYC\nflags\t\t: fpu {flags}\n\n"
+    first = block.format(n=0, family=23, model=1, flags="avx2 sse4_2")
+    info = _cpu_info(first + block.format(n=1, family=25, model=17, flags="avx512f"))
+    assert info == {"model name": "AMD EPYC", "generation": "family 23 model 1", "flags": {"fpu", "avx2", "sse4_2"}}
+    arm = "processor\t: 0\nBogoMIPS\t: 50.00\nFeatures\t: fp asimd\nCPU part\t: 0xd0c\n\n"
+    assert _cpu_info(arm) == {"model name": None, "generation": None, "flags": set()}
+    assert _cpu_info("") == {"model name": None, "generation": None, "flags": set()}
 
 
 def _weights_at(run_dir, step):
