@@ -146,11 +146,12 @@ PRINT_AUTOGROUP = "import conceptact; print(open('/proc/self/autogroup').read().
 @pytest.mark.skipif(not os.access("/proc/self/autogroup", os.W_OK), reason="no autogroup this process may set")
 def test_a_niced_session_leader_gives_its_session_its_nice_and_a_shell_child_does_not():
     own = open("/proc/self/autogroup").read().strip()
+    base = os.getpriority(os.PRIO_PROCESS, 0)  # the suite may itself run under nice: children add to it
     cmd = ["nice", "-n", "7", sys.executable, "-c", PRINT_AUTOGROUP]
     leader = subprocess.run(cmd, start_new_session=True, capture_output=True, text=True, check=True).stdout
-    assert leader.strip().endswith("nice 7")  # setsid nice -n 7: the session ranks as the process does
+    assert leader.strip().endswith(f"nice {min(19, base + 7)}")  # setsid nice -n 7: the session ranks as it does
     child = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
     assert child.strip() == own  # in our session: lowering it would lower its shell too
     plain = ["nice", "-n", "0", sys.executable, "-c", PRINT_AUTOGROUP]
     alone = subprocess.run(plain, start_new_session=True, capture_output=True, text=True, check=True).stdout
-    assert alone.strip().endswith("nice 0")  # not nice'd: nothing to give
+    assert alone.strip().endswith(f"nice {base}")  # nice'd no further than this suite: the session ranks as it

@@ -1,8 +1,8 @@
 """Speed work must not change what the models compute: every method's loss terms, gradients and inference
 chunk match the frozen reference (``make_numerics_reference.py``) to float32 round-off.
 
-Tolerances: 1e-5 relative for losses and the chunk, 1e-4 relative (plus 1e-7 absolute) for gradient
-summaries, whose sums over many terms reorder between kernels.
+Tolerances: 1e-5 relative for losses and the chunk; for each gradient, 1e-4 relative (plus 1e-7 absolute) on
+its norm and 1e-4 of that norm on its projection, since sums over many terms reorder between kernels and CPUs.
 """
 
 from pathlib import Path
@@ -27,8 +27,17 @@ def test_loss_gradients_and_chunk_match_the_reference(method, case):
     assert sorted(got) == sorted(expected)  # the same metrics, and a gradient for the same parameters
     assert any(k.startswith("grad/backbone.") for k in got) and any(k.startswith("grad/vae_") for k in got)
     for key, want in expected.items():
-        rtol, atol = (1e-4, 1e-7) if key.startswith("grad/") else (1e-5, 1e-7)
-        torch.testing.assert_close(got[key], want, rtol=rtol, atol=atol, msg=lambda m, key=key: f"{key}: {m}")
+
+        def msg(m, key=key):
+            return f"{key}: {m}"
+
+        if key.startswith("grad/"):  # [norm, projection on a fixed random direction]
+            torch.testing.assert_close(got[key][0], want[0], rtol=1e-4, atol=1e-7, msg=msg)
+            # The projection's spread is the norm: measured against its own value, a near-cancelling draw
+            # (0.0007 for a norm of 0.42) turns the CPU's rounding into a relative error of 2e-4.
+            torch.testing.assert_close(got[key][1], want[1], rtol=0, atol=1e-4 * float(want[0]) + 1e-7, msg=msg)
+        else:
+            torch.testing.assert_close(got[key], want, rtol=1e-5, atol=1e-7, msg=msg)
 
 
 @pytest.mark.parametrize("decoder_layers", [1, 2])
