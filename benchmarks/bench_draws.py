@@ -1,12 +1,12 @@
 """Every draw: one recipe trained on several seeds, each scored on the training configurations.
 
     .venv/bin/python benchmarks/bench_draws.py --dataset demo_output/dataset --label baseline --seeds 0 1 2 3 4 \
-        [--methods act conceptact] [--steps 5000] [--policy.FIELD=VALUE ...] [--train.FIELD=VALUE ...]
+        [--methods act conceptact] [--steps 5900] [--policy.FIELD=VALUE ...] [--train.FIELD=VALUE ...]
     .venv/bin/python benchmarks/bench_draws.py --table outputs/draws      # the distribution per label × method
 
 A *draw* is one training seed (it also seeds the evaluation's initial states) on the machine at hand: the demo's
 recipe at ``--seed N`` on the demo's data. Each (label, seed, method) trains through ``conceptact.training.train``
-at the ``cpu`` preset plus the overrides, as ``make demo`` does (5000 steps, batch 8, every episode in training),
+at the ``cpu`` preset plus the overrides, as ``make demo`` does (its sorting steps, batch 8, every episode in training),
 then rolls out ``--episodes`` training-configuration episodes spread over the split. The held-out configurations
 are not touched unless ``--held-out`` is given, which is for the recipe finally chosen only (docs/learning.md,
 "Every draw": choosing without peeking).
@@ -38,7 +38,7 @@ def parse() -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--label", help="the recipe's name in the table (required unless --table)")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4], help="the draws (dev seeds: 0–4)")
     p.add_argument("--methods", nargs="+", default=["act", "conceptact"])
-    p.add_argument("--steps", type=int, default=5000, help="training steps (the demo's sorting budget)")
+    p.add_argument("--steps", type=int, default=None, help="training steps (default: the demo's sorting budget)")
     p.add_argument("--episodes", type=int, default=20, help="training-configuration episodes per draw")
     p.add_argument("--held-out", action="store_true", help="also evaluate the held-out configurations (chosen recipe)")
     p.add_argument("--max-steps", type=int, default=None, help="shorter evaluation episodes (smoke runs)")
@@ -395,6 +395,16 @@ def main() -> None:
     from conceptact.workers import map_in_processes, worker_count
 
     apply_overrides(TrainConfig(datasets=args.dataset), overrides)  # a typo fails now, not in a worker
+    if args.steps is None:
+        from conceptact.experiments.demo import DEMO_STEPS
+
+        args.steps = DEMO_STEPS["sorting"]
+    wanted = {"datasets": [str(d) for d in args.dataset], "steps": args.steps, "overrides": overrides}
+    if (earlier := records_by_label(args.out).get(args.label)) and (had := settings(earlier)) != wanted:
+        raise SystemExit(
+            f"--label {args.label}: its draws in {args.out / args.label} ran with {had}, this run asks for {wanted}; "
+            "a label is one recipe: give the new settings a label of their own"
+        )
     root = args.out / args.label
     root.mkdir(parents=True, exist_ok=True)
     specs = []

@@ -201,3 +201,13 @@ def test_a_lever_meets_the_target_only_over_every_draw_and_the_base_overrides_ca
     args, why = bench.combination(tmp_path, "base", ["ema", "shift4"])
     assert "met" not in why and why.startswith("combining ema, shift4")
     assert args[4:] == ["--policy.chunk_size=10", "--train.ema_decay=0.999", "--policy.image_shift=4"]
+
+
+def test_a_label_refuses_draws_at_other_settings(tmp_path, monkeypatch):
+    """A label is one recipe: resuming it at another budget would mix two recipes in one row of the table."""
+    lever(tmp_path, "base", [0.9], datasets=["demo"], steps=5000)
+    argv = ["bench_draws.py", "--out", str(tmp_path), "--dataset", "demo", "--label", "base", "--seeds", "1"]
+    monkeypatch.setattr("sys.argv", argv)  # no --steps: the demo's budget, which is no longer 5000
+    with pytest.raises(SystemExit, match=r"--label base: its draws .* ran with .*'steps': 5000"):
+        bench.main()
+    assert sorted(p.name for p in (tmp_path / "base").iterdir()) == ["s0_act.json", "s0_conceptact.json"]

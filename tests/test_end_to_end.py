@@ -189,8 +189,8 @@ def test_ordering_demo_at_a_toy_size(tmp_path):
 def test_each_task_has_its_demo_steps_and_demonstrations_and_an_explicit_count_wins():
     from conceptact.experiments.demo import DEMO_EPISODES_PER_CONFIG, DEMO_STEPS, DemoConfig
 
-    assert DemoConfig().steps == DEMO_STEPS["sorting"] == 5000
-    assert DemoConfig(task="ordering").steps == DEMO_STEPS["ordering"] > 5000
+    assert DemoConfig().steps == DEMO_STEPS["sorting"] == 5900
+    assert DemoConfig(task="ordering").steps == DEMO_STEPS["ordering"] > 5900
     assert DemoConfig(task="ordering", steps=7).steps == 7
     assert DemoConfig().episodes_per_config == DEMO_EPISODES_PER_CONFIG["sorting"] == 3
     assert DemoConfig(task="ordering").episodes_per_config == DEMO_EPISODES_PER_CONFIG["ordering"] == 2

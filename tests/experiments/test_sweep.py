@@ -211,7 +211,7 @@ def test_the_cpu_paper_sweep_has_the_five_methods_on_both_tasks_and_the_lambda_v
     assert variant.policy == "conceptact" and variant.overrides == {"concept_weight": 0.2}
     assert len(study.seeds) >= 4 and study.fractions == (0.5, 1.0)
     assert len(cells) == (6 + 5) * 2 * len(study.seeds)
-    assert study.task_settings("ordering")["steps"] > study.task_settings("sorting")["steps"] == 5000
+    assert study.task_settings("ordering")["steps"] > study.task_settings("sorting")["steps"] == 5900
     from conceptact.experiments.demo import DEMO_EPISODES_PER_CONFIG, DEMO_STEPS
 
     for task in study.tasks:  # each task at its demo's data and steps

@@ -30,10 +30,12 @@ from conceptact.evaluation.reach import LOOKS_AWAY_BELOW, reach_markdown
 from conceptact.experiments.draw_ranges import ranges_markdown
 from conceptact.workers import map_in_processes, worker_count
 
-# Training steps per method, per task (docs/learning.md). Sorting: 5000 (≈ 15–17 min with the methods side by
-# side). Ordering: three pick-and-places per episode and ≈ 4× the frames; 5000 steps (0.8 passes) left
-# ConceptACT at 1.40 / 6 held out, 12 000 (≈ 2 passes, ≈ 43 min) brought it to 3.67 held out, 4.78 trained on.
-DEMO_STEPS = {"sorting": 5000, "ordering": 12000}
+# Training steps per method, per task (docs/learning.md). Sorting: 5900, chosen over the other levers on five
+# training-configuration draws ("Every draw"; ≈ 19–22 min with the methods side by side on an AVX-512 CPU; the
+# old recipe's 5000 left one draw's ACT at 25 % grasp). Ordering: three pick-and-places per episode and ≈ 4×
+# the frames; 5000 steps (0.8 passes) left ConceptACT at 1.40 / 6 held out, 12 000 (≈ 2 passes, ≈ 43 min)
+# brought it to 3.67 held out, 4.78 trained on.
+DEMO_STEPS = {"sorting": 5900, "ordering": 12000}
 # Demonstrations per training configuration, per task (docs/learning.md). Sorting: 40 configurations × 3 =
 # 120, with which ConceptACT's concept layer reads the held-out yellow rectangle's colour and the concepts
 # steer it (P13, P13′: 3 and 7 of 10 to B, held-out success 65 / 75 %, against 0 and 5 of 10 and 45 / 60 %
