@@ -1,0 +1,55 @@
+#!/usr/bin/env bash
+# Concept-signal screening (issue 49): the protocol's variants (docs/learning.md, "Concept signal"), both tasks,
+# dev seeds 0, 1, 2, seed by seed so that every variant has its first seed before any has its third. One
+# process per task, one core each. Resumable: finished jobs are skipped, a stopped one resumes.
+#
+#   benchmarks/concept_screen.sh [OUT]        # OUT defaults to outputs/screen
+#
+# Long runs go from a snapshot of the tree, so that editing the checkout cannot reach a running worker:
+#   git worktree add --detach ../snap HEAD && SNAP=../snap setsid nice -n 10 benchmarks/concept_screen.sh > LOG 2>&1 &
+set -euo pipefail
+# Started with setsid, this script leads its session: give the session its nice (conceptact/threads.py).
+if [ "$(ps -o sid= -p $$ | tr -d ' ')" = "$$" ] && [ -w /proc/self/autogroup ]; then
+  echo "$(nice)" > /proc/self/autogroup || true
+fi
+OUT=${1:-outputs/screen}
+mkdir -p "$OUT"
+SNAP=${SNAP:-.}
+PY=${PYTHON:-.venv/bin/python}
+export PYTHONPATH="$SNAP/src${PYTHONPATH:+:$PYTHONPATH}" MUJOCO_GL=${MUJOCO_GL:-egl}
+
+NLL="--policy.concept_loss=nll"
+NORMAL="--policy.concept_embedding_init=normal"
+COMMON=(
+  --variant "nll: $NLL"
+  --variant "E ~ N(0,1): $NORMAL"
+  --variant "nll + E ~ N(0,1): $NLL $NORMAL"
+  --variant "nll + E ~ N(0,1) + xavier proj: $NLL $NORMAL --policy.concept_proj_init=xavier"
+  --variant "query positions: --policy.concept_query_position=true"
+  --variant "pool scene: --policy.concept_pool=scene"
+  --variant "beside: --policy.concept_arrangement=beside"
+)
+ORDERING_ONLY=(--variant "pool first: --policy.concept_pool=first")
+
+data() {  # TASK EPISODES_PER_CONFIG: the task's demo data (seed 0), collected once
+  local dir=outputs/$1_data
+  [ "$1" = sorting ] && dir=outputs/demo_data  # the every-draw runs' name for the demo's sorting data
+  if [ ! -f "$dir/meta/info.json" ]; then
+    "$PY" -m conceptact.cli.main collect --task "$1" --split train --episodes-per-config "$2" --seed 0 --out "$dir" >&2
+  fi
+  echo "$dir"
+}
+
+screen() {  # TASK DATA VARIANT-ARGS...: the task's jobs, seed by seed, one at a time
+  local task=$1 dataset=$2 seed; shift 2
+  for seed in 0 1 2; do
+    "$PY" "$SNAP/benchmarks/bench_concept_screen.py" --dataset "$dataset" --seeds "$seed" --workers 1 --out "$OUT" "$@"
+  done
+}
+
+screen sorting "$(data sorting 3)" "${COMMON[@]}" > "$OUT.sorting.log" 2>&1 &
+sorting=$!
+screen ordering "$(data ordering 2)" "${COMMON[@]}" "${ORDERING_ONLY[@]}" > "$OUT.ordering.log" 2>&1 &
+ordering=$!
+wait $sorting; wait $ordering
+"$PY" "$SNAP/benchmarks/bench_concept_screen.py" --table "$OUT"
