@@ -75,6 +75,7 @@ def rollouts(policy, args, label: str, done: set) -> list[dict]:
             **{k: result.summary()[k] for k in ("mean_score", "max_score", "success_rate", "grasp_rate", "episodes")},
             "followed_rate": result.followed_rate,
             "outcomes": [e.outcome for e in result.episodes],
+            "configs": [e.config_id for e in result.episodes],
         }
         if not plan:  # how often the policy left alone lands where each directed value would send it
             record["would_follow"] = {
@@ -176,9 +177,54 @@ def table(out: Path) -> str:
             f"| {'-' if would is None else f'{would:.0%}'} | {r['success_rate']:.0%} | {r['grasp_rate']:.0%} "
             f"| {r['mean_score']:.2f} / {r['max_score']} | {_changed(r, base)} |"
         )
+    lines += placements(records)
     if records:
         plot(records, baselines, out / "followed.png")
     return "\n".join(lines)
+
+
+def episode_configs(record: dict) -> list[str]:
+    """Each episode's configuration id: recorded, or (records written before it was) rebuilt as the rollouts chose
+    them: the split's configurations in the task's order (training: the spread subset), episode i on the i-th."""
+    if "configs" in record:
+        return record["configs"]
+    from conceptact.sim import get_task
+
+    task = get_task(record["task"])
+    chosen = task.configurations_for(record["split"])
+    if record["split"] == "train":
+        wanted = {c.id for c in task.spread_configurations("train", record["episodes"])}
+        chosen = [c for c in chosen if c.id in wanted]
+    return [chosen[i % len(chosen)].id for i in range(record["episodes"])]
+
+
+def placements(records: list[dict]) -> list[str]:
+    """Sorting's held-out rollouts: where each object type ended, left alone and with ``target`` forced."""
+    from conceptact.sim import get_task
+
+    rows = [
+        r
+        for r in records
+        if r["task"] == "sorting" and r["split"] == "eval" and set(r["interventions"]) <= {DIRECTED["sorting"]}
+    ]
+    if not rows:
+        return []
+    task = get_task("sorting")
+    lines = [
+        "",
+        "| checkpoint | intervention | object | A | B | not placed |",
+        "| --- | --- | --- | ---: | ---: | ---: |",
+    ]
+    for r in rows:
+        counts: dict[str, dict] = {}
+        for config_id, outcome in zip(episode_configs(r), r["outcomes"]):
+            (obj,) = task.configuration(config_id).objects
+            where = counts.setdefault(f"{obj['color']} {obj['shape']}", {"A": 0, "B": 0, None: 0})
+            where[outcome.get("area")] += 1
+        forced = ", ".join(f"{k}={v}" for k, v in r["interventions"].items()) or "none"
+        for name, where in counts.items():
+            lines.append(f"| {r['label']} | {forced} | {name} | {where['A']} | {where['B']} | {where[None]} |")
+    return lines
 
 
 def _changed(record: dict, base: dict) -> str:
