@@ -188,13 +188,12 @@ def episode_configs(record: dict) -> list[str]:
     them: the split's configurations in the task's order (training: the spread subset), episode i on the i-th."""
     if "configs" in record:
         return record["configs"]
+    from conceptact.evaluation.rollout import _configurations
     from conceptact.sim import get_task
 
     task = get_task(record["task"])
-    chosen = task.configurations_for(record["split"])
-    if record["split"] == "train":
-        wanted = {c.id for c in task.spread_configurations("train", record["episodes"])}
-        chosen = [c for c in chosen if c.id in wanted]
+    spread = task.spread_configurations("train", record["episodes"]) if record["split"] == "train" else ()
+    chosen = _configurations(task, record["split"], [c.id for c in spread])
     return [chosen[i % len(chosen)].id for i in range(record["episodes"])]
 
 

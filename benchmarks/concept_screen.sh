@@ -40,16 +40,16 @@ data() {  # TASK EPISODES_PER_CONFIG: the task's demo data (seed 0), collected o
   echo "$dir"
 }
 
-screen() {  # TASK DATA VARIANT-ARGS...: the task's jobs, seed by seed, one at a time
-  local task=$1 dataset=$2 seed; shift 2
+screen() {  # DATA VARIANT-ARGS...: the jobs of DATA's task, seed by seed, one at a time
+  local dataset=$1 seed; shift
   for seed in 0 1 2; do
     "$PY" "$SNAP/benchmarks/bench_concept_screen.py" --dataset "$dataset" --seeds "$seed" --workers 1 --out "$OUT" "$@"
   done
 }
 
-screen sorting "$(data sorting 3)" "${COMMON[@]}" > "$OUT.sorting.log" 2>&1 &
+screen "$(data sorting 3)" "${COMMON[@]}" > "$OUT.sorting.log" 2>&1 &
 sorting=$!
-screen ordering "$(data ordering 2)" "${COMMON[@]}" "${ORDERING_ONLY[@]}" > "$OUT.ordering.log" 2>&1 &
+screen "$(data ordering 2)" "${COMMON[@]}" "${ORDERING_ONLY[@]}" > "$OUT.ordering.log" 2>&1 &
 ordering=$!
 wait $sorting; wait $ordering
 "$PY" "$SNAP/benchmarks/bench_concept_screen.py" --table "$OUT"
