@@ -17,6 +17,10 @@ mkdir -p "$OUT"
 SNAP=${SNAP:-.}
 PY=${PYTHON:-.venv/bin/python}
 export PYTHONPATH="$SNAP/src${PYTHONPATH:+:$PYTHONPATH}" MUJOCO_GL=${MUJOCO_GL:-egl}
+# The two task processes start together, so neither sees the other keep a core busy (conceptact/threads.py):
+# say so, or each spins two OpenMP threads on both cores (100 % system time,
+# steps about 20x slower: 100 steps in 15 minutes, 2026-12-25).
+export CONCEPTACT_PROCESSES=${CONCEPTACT_PROCESSES:-2}
 
 NLL="--policy.concept_loss=nll"
 NORMAL="--policy.concept_embedding_init=normal"
