@@ -44,7 +44,9 @@ def parse() -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--dataset", action="append", default=[], help="one per task: the task's demo data")
     p.add_argument("--variant", action="append", default=[], metavar='"NAME: --policy.FIELD=VALUE ..."')
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="dev seeds (never the study's)")
-    p.add_argument("--steps", type=int, default=3000, help="the screening budget")
+    p.add_argument(
+        "--steps", type=steps_arg, default=3000, help="the screening budget, or 'full': each task's demo budget"
+    )
     p.add_argument("--episodes", type=int, default=10, help="training-configuration rollouts per job")
     p.add_argument("--max-steps", type=int, default=None, help="shorter rollouts (smoke runs)")
     p.add_argument("--workers", type=int, default=None, help="jobs side by side (default: one per core)")
@@ -54,6 +56,25 @@ def parse() -> tuple[argparse.Namespace, list[str]]:
     if args.table is None and not args.dataset:
         p.error("--dataset is required (or --table OUT)")
     return args, common
+
+
+def steps_arg(value: str) -> int | str:
+    if value == "full":
+        return value
+    try:
+        steps = int(value)
+    except ValueError:
+        steps = 0
+    if steps < 1:
+        raise argparse.ArgumentTypeError(f"{value!r}: expected a whole number of steps ≥ 1, or 'full'")
+    return steps
+
+
+def budget(steps: int | str, task: str) -> int:
+    """The training steps of one job: the protocol's full budget is the task's demo budget (``DEMO_STEPS``)."""
+    from conceptact.experiments.demo import DEMO_STEPS
+
+    return DEMO_STEPS[task] if steps == "full" else int(steps)
 
 
 def slug(name: str) -> str:
@@ -221,7 +242,7 @@ def main() -> int:
                         "variant": name,
                         "method": method,
                         "seed": seed,
-                        "steps": args.steps,
+                        "steps": budget(args.steps, task),
                         "episodes": args.episodes,
                         "max_steps": args.max_steps,
                         "dataset": str(dataset),

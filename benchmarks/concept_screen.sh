@@ -3,7 +3,11 @@
 # dev seeds 0, 1, 2, seed by seed so that every variant has its first seed before any has its third. One
 # process per task, one core each. Resumable: finished jobs are skipped, a stopped one resumes.
 #
-#   benchmarks/concept_screen.sh [OUT]        # OUT defaults to outputs/screen
+#   benchmarks/concept_screen.sh [OUT]                                # OUT defaults to outputs/screen
+#   benchmarks/concept_screen.sh --full OUT "NAME: --policy.FIELD=VALUE ..." ...
+#
+# --full runs the protocol's second stage: the chosen variants (with the two references) at each task's demo
+# budget (bench_concept_screen.py --steps full: sorting 5900, ordering 12 000 steps), the same seeds.
 #
 # Long runs go from a snapshot of the tree, so that editing the checkout cannot reach a running worker:
 #   git worktree add --detach ../snap HEAD && SNAP=../snap setsid nice -n 10 benchmarks/concept_screen.sh > LOG 2>&1 &
@@ -12,7 +16,16 @@ set -euo pipefail
 if [ "$(ps -o sid= -p $$ | tr -d ' ')" = "$$" ] && [ -w /proc/self/autogroup ]; then
   echo "$(nice)" > /proc/self/autogroup || true
 fi
+FULL=0
+if [ "${1:-}" = --full ]; then
+  FULL=1; shift
+  if [ $# -lt 2 ]; then
+    echo 'usage: concept_screen.sh --full OUT "NAME: --policy.FIELD=VALUE ..." ... (the chosen variants)' >&2
+    exit 2
+  fi
+fi
 OUT=${1:-outputs/screen}
+[ $# -gt 0 ] && shift
 mkdir -p "$OUT"
 SNAP=${SNAP:-.}
 PY=${PYTHON:-.venv/bin/python}
@@ -34,6 +47,13 @@ COMMON=(
   --variant "beside: --policy.concept_arrangement=beside"
 )
 ORDERING_ONLY=(--variant "pool first: --policy.concept_pool=first")
+if [ $FULL = 1 ]; then
+  CHOSEN=(--steps full)
+  for v in "$@"; do CHOSEN+=(--variant "$v"); done
+  SORTING=("${CHOSEN[@]}") ORDERING=("${CHOSEN[@]}")
+else
+  SORTING=("${COMMON[@]}") ORDERING=("${COMMON[@]}" "${ORDERING_ONLY[@]}")
+fi
 
 data() {  # TASK EPISODES_PER_CONFIG: the task's demo data (seed 0), collected once
   local dir=outputs/$1_data
@@ -51,9 +71,9 @@ screen() {  # DATA VARIANT-ARGS...: the jobs of DATA's task, seed by seed, one a
   done
 }
 
-screen "$(data sorting 3)" "${COMMON[@]}" > "$OUT.sorting.log" 2>&1 &
+screen "$(data sorting 3)" "${SORTING[@]}" > "$OUT.sorting.log" 2>&1 &
 sorting=$!
-screen "$(data ordering 2)" "${COMMON[@]}" "${ORDERING_ONLY[@]}" > "$OUT.ordering.log" 2>&1 &
+screen "$(data ordering 2)" "${ORDERING[@]}" > "$OUT.ordering.log" 2>&1 &
 ordering=$!
 wait $sorting; wait $ordering
 "$PY" "$SNAP/benchmarks/bench_concept_screen.py" --table "$OUT"

@@ -33,6 +33,17 @@ def test_concept_windows_are_the_mean_per_500_steps():
     }
 
 
+def test_full_budget_is_each_tasks_demo_budget():
+    from conceptact.experiments.demo import DEMO_STEPS
+
+    assert bench.budget(bench.steps_arg("full"), "sorting") == DEMO_STEPS["sorting"]
+    assert bench.budget(bench.steps_arg("full"), "ordering") == DEMO_STEPS["ordering"]
+    assert bench.budget(bench.steps_arg("3000"), "ordering") == 3000
+    for bad in ("0", "-5", "lots"):
+        with pytest.raises(Exception, match="whole number of steps"):
+            bench.steps_arg(bad)
+
+
 @pytest.mark.slow
 def test_screening_at_a_toy_size(tmp_path):
     from conceptact.sim.collect import collect_demonstrations
