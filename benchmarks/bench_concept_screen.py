@@ -208,10 +208,55 @@ def table(out: Path) -> str:
     return "\n".join(rows)
 
 
+def points(end: int, every: int = 2000) -> list[int]:
+    """The steps the issue's accuracy target is read at: every ``every`` steps, and the end."""
+    return [*range(every, end, every), end]
+
+
+def along(out: Path) -> str:
+    """Concept accuracy along training against Heads at every 2000 steps (the issue's target), and for
+    ordering the per-zone colour classes, which the protocol judges separately; means over seeds."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in read_records(out):
+        groups.setdefault((r["task"], r["variant"]), []).append(r)
+    rows = [
+        "| task | variant | seeds | concept acc. at every 2000 steps and the end | ≥ Heads at each point "
+        "| colour classes at the same points | weakest colour class at the end |",
+        "| --- | --- | ---: | --- | --- | --- | --- |",
+    ]
+    fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+
+    def curve(records: list[dict], classes: list[str], at: list[int]) -> list[float | None]:
+        return [
+            _mean([_mean([_at(r["concept_accuracy"].get(c, {}), s) for c in classes]) for r in records]) for s in at
+        ]
+
+    for (task, variant), records in sorted(groups.items()):
+        at = points(records[0]["steps"])
+        mean = curve(records, ["mean"], at)
+        heads = groups.get((task, REFERENCES[0][1]))
+        versus = "-"
+        if heads and variant != REFERENCES[0][1] and heads[0]["steps"] == records[0]["steps"]:
+            ref = curve(heads, ["mean"], at)
+            versus = " ".join("-" if a is None or h is None else "yes" if a >= h else "no" for a, h in zip(mean, ref))
+        colours = sorted({c for r in records for c in r["concept_accuracy"] if c.endswith("_color")})
+        finals = {c: _mean([_at(r["concept_accuracy"].get(c, {}), at[-1]) for r in records]) for c in colours}
+        finals = {c: v for c, v in finals.items() if v is not None}
+        weakest = min(finals, key=lambda c: finals[c]) if finals else None
+        rows.append(
+            f"| {task} | {variant} | {len(records)} | {' / '.join(fmt(a) for a in mean)} | {versus} "
+            f"| {' / '.join(fmt(a) for a in curve(records, colours, at)) if colours else '-'} "
+            f"| {f'{weakest} {fmt(finals[weakest])}' if weakest else '-'} |"
+        )
+    return "\n".join(rows)
+
+
 def main() -> int:
     args, common = parse()
     if args.table is not None:
         print(table(args.table))
+        print()
+        print(along(args.table))
         return 0
     from conceptact.data import LeRobotDataset
     from conceptact.training import TrainConfig, apply_overrides
@@ -253,6 +298,8 @@ def main() -> int:
                 )
     map_in_processes(job, specs, worker_count(len(specs), args.workers))
     print(table(args.out))
+    print()
+    print(along(args.out))
     return 0
 
 

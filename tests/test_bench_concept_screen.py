@@ -44,6 +44,28 @@ def test_full_budget_is_each_tasks_demo_budget():
             bench.steps_arg(bad)
 
 
+def test_along_training_reads_every_2000_steps_against_heads_and_the_colour_classes(tmp_path):
+    def record(variant, seed, mean, colours):
+        windows = lambda values: dict(zip(("500", "2000", "4000", "5000"), [0.0, *values]))  # noqa: E731
+        accuracy = {"mean": windows(mean), "ordering": windows(mean)}
+        accuracy |= {f"object_{i}_color": windows(v) for i, v in enumerate(colours)}
+        path = tmp_path / "ordering" / bench.slug(variant) / f"s{seed}.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(
+            json.dumps({"task": "ordering", "variant": variant, "steps": 5000, "concept_accuracy": accuracy})
+        )
+
+    assert bench.points(5000) == [2000, 4000, 5000] and bench.points(4000) == [2000, 4000]
+    record("Heads as shipped", 0, [0.5, 0.7, 0.8], [[0.5, 0.7, 0.8]])
+    record("nll", 0, [0.6, 0.6, 0.9], [[0.2, 0.4, 0.6], [0.4, 0.6, 1.0]])
+    record("nll", 1, [0.4, 0.6, 0.9], [[0.2, 0.4, 0.8], [0.4, 0.6, 1.0]])
+    rows = {line.split(" | ")[1]: line for line in bench.along(tmp_path).splitlines()[2:]}
+    # means over seeds, read at 2000, 4000 and the end (not the 500 window); 0.5 at 2000 ties Heads: "yes"
+    assert "| 0.50 / 0.60 / 0.90 | yes no yes |" in rows["nll"]
+    assert "| 0.30 / 0.50 / 0.85 | object_0_color 0.70 |" in rows["nll"]
+    assert "| 0.50 / 0.70 / 0.80 | - |" in rows["Heads as shipped"]
+
+
 @pytest.mark.slow
 def test_screening_at_a_toy_size(tmp_path):
     from conceptact.sim.collect import collect_demonstrations
