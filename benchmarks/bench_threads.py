@@ -1,6 +1,7 @@
 """Training-step time under each thread policy, alone and with a second training process beside it.
 
     .venv/bin/python benchmarks/bench_threads.py [--method act] [--steps 30] [--rounds 2] [--lone] [--nice N]
+        [--only TEXT]
 
 Each measurement is a fresh interpreter (OpenMP reads its variables once, at start-up) running the
 trainer's ``train_step`` at the ``cpu`` preset on a synthetic batch of 8. "pair" rows start two such
@@ -8,6 +9,12 @@ processes at once with ``CONCEPTACT_PROCESSES=2`` (what ``conceptact.workers`` g
 report both medians; their throughput is two steps per (slower) median. The "load-aware" row leaves the
 choice to ``conceptact.threads`` (which samples how busy the cores are) and prints what it chose. The
 settings alternate, round after round, so a slow spell of the machine does not land on one of them only.
+
+The "started together" rows start two processes that each believe they are alone (the race of two jobs
+started at once, as two terminals or two scripts can): unwatched, each keeps libgomp's spinning threads on
+both cores; watched, ``conceptact.threads.CoreWatch`` (polled every 2 s here, every 10 s in training) narrows
+them once it sees the other. The thread count each ended with is printed; a watched process's median mixes
+the steps before and after it narrowed.
 
 Beside another job (a sweep), ``--lone`` measures one process at a time and ``--nice N`` runs it at that
 niceness (a sweep started with ``nice`` runs at 10).
@@ -21,6 +28,8 @@ import sys
 CHILD = r"""
 import conceptact  # first, as the CLI does: it sets the thread policy before torch starts OpenMP
 import os, sys, time, torch
+from conceptact import threads
+threads._WATCH = threads.CoreWatch(every_s=2.0)  # the trainer's watch, polled sooner: these runs are short
 from conceptact.policies import make_config, make_policy
 from conceptact.policies.factory import PAPER_SCHEMAS
 from conceptact.testing import synthetic_batch
@@ -39,6 +48,7 @@ times = []
 for i in range(steps + 1):
     start = time.perf_counter()
     train_step(policy, policy, optimizer, scheduler, batch, cfg, device)
+    threads.poll_cores()  # as the training loop does after each step
     if i:
         times.append(time.perf_counter() - start)
 print(sorted(times)[len(times) // 2], torch.get_num_threads(), os.environ.get("OMP_WAIT_POLICY", "spinning").lower())
@@ -52,14 +62,17 @@ SETTINGS = {
     "1 thread": [{**ALONE, "OMP_NUM_THREADS": "1"}],
     "pair: 2 processes × 1 thread, passive": [{"CONCEPTACT_PROCESSES": "2"}] * 2,
     "pair: 2 processes × 2 threads, spinning": [{**ALONE, "OMP_NUM_THREADS": "2"}] * 2,
+    # two jobs started at the same moment: each samples idle cores and keeps libgomp's spinning threads
+    "pair started together, unwatched": [{"CONCEPTACT_WATCH_CORES": "0"}] * 2,
+    "pair started together, watched (the trainer's)": [{}] * 2,
 }
 
 
 def measure(envs: list[dict], method: str, steps: int, nice: int) -> list[tuple[float, str]]:
     procs = []
     for extra in envs:
-        env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "OMP_WAIT_POLICY")}
-        env.pop("CONCEPTACT_PROCESSES", None)
+        decides = ("OMP_NUM_THREADS", "OMP_WAIT_POLICY", "CONCEPTACT_PROCESSES", "CONCEPTACT_WATCH_CORES")
+        env = {k: v for k, v in os.environ.items() if k not in decides}
         env.update(extra)
         procs.append(
             subprocess.Popen(
@@ -86,8 +99,9 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--lone", action="store_true", help="one process at a time (no pair rows)")
     parser.add_argument("--nice", type=int, default=0, help="niceness of the measured processes")
+    parser.add_argument("--only", default="", help="the settings whose name holds this text")
     args = parser.parse_args()
-    settings = {k: v for k, v in SETTINGS.items() if not (args.lone and len(v) > 1)}
+    settings = {k: v for k, v in SETTINGS.items() if not (args.lone and len(v) > 1) and args.only in k}
     results: dict[str, list[list[tuple[float, str]]]] = {name: [] for name in settings}
     for _ in range(args.rounds):
         for name, envs in settings.items():

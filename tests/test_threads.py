@@ -155,3 +155,97 @@ def test_a_niced_session_leader_gives_its_session_its_nice_and_a_shell_child_doe
     plain = ["nice", "-n", "0", sys.executable, "-c", PRINT_AUTOGROUP]
     alone = subprocess.run(plain, start_new_session=True, capture_output=True, text=True, check=True).stdout
     assert alone.strip().endswith(f"nice {base}")  # nice'd no further than this suite: the session ranks as it
+
+
+class _Clock:
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+
+def _watch(stats, own, clock, threads=2, env=None, **kw):
+    """A CoreWatch on two cores reading ``stats`` (a list consumed per sample) and ``own`` (CPU seconds)."""
+    from conceptact.threads import CoreWatch
+
+    state = {"threads": threads, "set": []}
+
+    def set_threads(n):
+        state["threads"] = n
+        state["set"].append(n)
+
+    watch = CoreWatch(
+        every_s=10.0,
+        env=env or {},
+        cores=2,
+        read_stat=lambda: stats.pop(0),
+        own_cpu_s=lambda: own[0],
+        clock=clock,
+        get_threads=lambda: state["threads"],
+        set_threads=set_threads,
+        **kw,
+    )
+    watch.tick_s = 0.01  # USER_HZ = 100, as the stat texts below count
+    return watch, state
+
+
+def test_a_watched_process_narrows_its_team_when_work_comes_beside_it_and_widens_it_after():
+    clock, own = _Clock(), [0.0]
+    # per 10 s (1000 ticks per cpu): alone, both cores busy with this process (own 20 s of CPU)
+    stats = [_stat((0, 0, 0, 0), (0, 0, 0, 0))]
+    watch, state = _watch(stats, own, clock)
+    assert watch.enabled and watch.full == 2
+    clock.now = 5.0
+    assert watch.poll() is None and len(stats) == 0  # too soon: nothing read
+    clock.now, own[0] = 10.0, 20.0
+    stats.append(_stat((1000, 0, 0, 0), (1000, 0, 0, 0)))
+    assert watch.poll() is None and state["set"] == []  # all the busy ticks are its own
+    # a second job starts: the two cores stay busy, this process gets 1.3 s of them per second
+    clock.now, own[0] = 20.0, 33.0
+    stats.append(_stat((2000, 0, 0, 0), (2000, 0, 0, 0)))
+    assert watch.poll() == 1 and state["threads"] == 1  # others kept 0.7 cores busy: round(2 - 0.7)
+    clock.now, own[0] = 30.0, 43.0
+    stats.append(_stat((3000, 0, 0, 0), (3000, 0, 0, 0)))
+    assert watch.poll() is None  # a core each: it stays at one thread
+    # the other job ends: only this process's core is busy
+    clock.now, own[0] = 40.0, 53.0
+    stats.append(_stat((4000, 0, 0, 0), (3000, 0, 0, 1000)))
+    assert watch.poll() == 2 and state["set"] == [1, 2]
+
+
+def test_nice_work_beside_a_process_of_normal_priority_does_not_narrow_it():
+    clock, own = _Clock(), [0.0]
+    stats = [_stat((0, 0, 0, 0), (0, 0, 0, 0)), _stat((1000, 0, 0, 0), (0, 1000, 0, 0))]
+    watch, state = _watch(stats, own, clock)
+    watch.count_nice = False  # this process is not nice'd: the kernel gives it the cores anyway
+    clock.now, own[0] = 10.0, 10.0
+    assert watch.poll() is None and state["set"] == []
+
+
+@pytest.mark.parametrize(
+    "env, threads",
+    [
+        ({"OMP_NUM_THREADS": "2"}, 2),  # the user's count
+        ({PROCESSES_VAR: "2"}, 1),  # a job of several processes took its share
+        ({"LOCAL_WORLD_SIZE": "2"}, 1),
+        ({"CONCEPTACT_WATCH_CORES": "0"}, 2),  # asked to keep the start's count
+        ({}, 1),  # one thread: no team to narrow
+    ],
+)
+def test_a_process_whose_thread_count_was_decided_is_not_watched(env, threads):
+    clock, own = _Clock(), [0.0]
+    stats = [_stat((0, 0, 0, 0), (0, 0, 0, 0))]
+    watch, state = _watch(stats, own, clock, threads=threads, env=env)
+    clock.now = 100.0
+    assert not watch.enabled and watch.poll() is None and state["set"] == []
+
+
+def test_an_unreadable_proc_stat_stops_the_watch():
+    def unreadable():
+        raise OSError("no /proc here")
+
+    from conceptact.threads import CoreWatch
+
+    watch = CoreWatch(env={}, cores=2, read_stat=unreadable, get_threads=lambda: 2, set_threads=lambda n: None)
+    assert not watch.enabled and watch.poll() is None

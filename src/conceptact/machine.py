@@ -1,4 +1,5 @@
-"""Where a run trained: one line in ``RUN/machines.jsonl`` each time it starts or resumes.
+"""Where a run trained: one line in ``RUN/machines.jsonl`` each time it starts or resumes, and each time it
+changes its thread count because other work came to share its cores (``conceptact.threads.CoreWatch``).
 
 A cell's training time is only comparable with another's on the same kind of machine (the study's ordering
 cells train ≈ 1.2× slower on an AVX2-only CPU than on one with AVX-512 and AMX), and a run resumed in another

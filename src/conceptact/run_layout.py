@@ -5,7 +5,7 @@ so the names live here rather than in the trainer. ::
 
     RUN/config.json            the run's TrainConfig and resolved policy config
     RUN/metrics.jsonl          one line per logged step (training, validation, evaluations)
-    RUN/machines.jsonl         one line per start or resume: where it trained
+    RUN/machines.jsonl         one line per start, resume or thread change: where it trained
     RUN/evals/step_NNNNNNN.json  each periodic evaluation's full result
     RUN/eval.json              a sweep cell's last evaluation (`conceptact eval`'s format): the cell is done
     RUN/checkpoints/NNNNNNN/   a checkpoint; RUN/checkpoints/last names the newest

@@ -35,6 +35,7 @@ import time
 from collections.abc import Mapping, MutableMapping
 
 PROCESSES_VAR = "CONCEPTACT_PROCESSES"
+WATCH_VAR = "CONCEPTACT_WATCH_CORES"  # "0": keep the start's thread count (bit-exact repeats; the test suite)
 AUTOGROUP = "/proc/self/autogroup"
 SAMPLE_S = 0.05  # long enough for 5 clock ticks (USER_HZ = 100) per core, short beside torch's import
 BUSY_FROM = 0.5  # cores kept busy by others before a lone process stops spinning
@@ -106,6 +107,99 @@ def busy_cores(sample_s: float = SAMPLE_S) -> float:
         return busy_ratio(before, after, cpus, count_nice, own * os.sysconf("SC_CLK_TCK"))
     except (AttributeError, OSError, ValueError):  # this runs at import: a strange /proc must not stop it
         return 0.0
+
+
+class CoreWatch:
+    """Narrows torch's thread team when other work comes to share this process's cores after it started,
+    and widens it back once they are free.
+
+    A lone process that found its cores idle keeps libgomp's spinning threads on all of them (:func:`configure`).
+    Work started after it is told to wait passively on the cores left, but the first process's spinning threads
+    still hold every core, so each waits on the other: two screening runs started at the same moment (each saw
+    idle cores, each spun two threads) trained 100 steps in 15 minutes, against about 600 in 5 minutes once
+    they were told that they share the cores. Polled between training steps, this reads ``/proc/stat`` against
+    the process's own CPU time over the last ``every_s`` seconds (the start-up sample's measure, with no
+    sleep of its own) and sets the team to the cores the others leave. Only the thread count can change at
+    run time, not the wait policy; a team of one thread has no peers to spin for.
+
+    It watches only a process whose start left the thread count to libgomp: one the user, a job of several
+    processes or the start-up sample has already given a count keeps it, and so does one run with
+    ``CONCEPTACT_WATCH_CORES=0``: a changed thread count changes the float rounding, so a run that must repeat
+    bit for bit (the test suite's) keeps its start's.
+    """
+
+    def __init__(
+        self,
+        every_s: float = 10.0,
+        env: Mapping[str, str] = os.environ,
+        cores: int | None = None,
+        read_stat=None,
+        own_cpu_s=time.process_time,
+        clock=time.monotonic,
+        get_threads=None,
+        set_threads=None,
+    ):
+        import torch
+
+        self.every_s, self.read_stat, self.own_cpu_s, self.clock = every_s, read_stat or _read_stat, own_cpu_s, clock
+        self.get_threads, self.set_threads = get_threads or torch.get_num_threads, set_threads or torch.set_num_threads
+        self.full = self.get_threads()
+        self.cores = cores if cores is not None else available_cores()
+        self.cpus = set(range(self.cores)) if cores is not None else _affinity()
+        told = any(env.get(v, "").strip() for v in ("OMP_NUM_THREADS", "LOCAL_WORLD_SIZE", PROCESSES_VAR))
+        self.enabled = self.full > 1 and not told and env.get(WATCH_VAR, "").strip() != "0"
+        self.count_nice = os.getpriority(os.PRIO_PROCESS, 0) > 0
+        self.tick_s = 1.0 / os.sysconf("SC_CLK_TCK")
+        self.stat, self.own, self.at = None, 0.0, 0.0
+        if self.enabled:
+            self._sample()
+
+    def _sample(self) -> str | None:
+        try:
+            stat = self.read_stat()
+        except OSError:
+            self.enabled = False  # nothing to read: the start-up choice stands
+            return None
+        before, self.stat = self.stat, stat
+        self.own, self.at = self.own_cpu_s(), self.clock()
+        return before
+
+    def poll(self) -> int | None:
+        """The thread count set, where this call changed it; None otherwise (and between samples)."""
+        if not self.enabled or self.clock() - self.at < self.every_s:
+            return None
+        own = self.own
+        before = self._sample()
+        if before is None or self.stat is None:
+            return None
+        busy = busy_ratio(before, self.stat, self.cpus, self.count_nice, (self.own - own) / self.tick_s)
+        threads = self.full if busy < BUSY_FROM else max(1, min(self.full, round(self.cores - busy)))
+        if threads == self.get_threads():
+            return None
+        self.set_threads(threads)
+        return threads
+
+
+_WATCH: CoreWatch | None = None
+
+
+def poll_cores() -> int | None:
+    """:meth:`CoreWatch.poll` on this process's one watch (made at the first call): the training loop and the
+    rollouts call it between steps. Returns the thread count where this call changed it.
+    """
+    global _WATCH
+    if _WATCH is None:
+        _WATCH = CoreWatch()
+    return _WATCH.poll()
+
+
+def _read_stat() -> str:
+    with open("/proc/stat") as f:
+        return f.read()
+
+
+def _affinity() -> set[int]:
+    return os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set(range(os.cpu_count() or 1))
 
 
 def available_cores() -> int:

@@ -258,6 +258,16 @@ def test_each_start_records_the_machine_it_trained_on(dataset, tmp_path):
     assert read_machines(tmp_path / "nothing") == []
 
 
+def test_a_thread_change_mid_run_is_recorded_from_its_step(dataset, tmp_path, monkeypatch):
+    from conceptact.machine import read_machines
+    from conceptact.training import trainer
+
+    calls = iter([None, None, 1, None, None, None])  # the watch narrows the team after the third step
+    monkeypatch.setattr(trainer, "poll_cores", lambda: next(calls))
+    train(tiny_config(dataset, tmp_path / "run", steps=6))
+    assert [m["from_step"] for m in read_machines(tmp_path / "run")] == [0, 3]
+
+
 def test_machine_labels_name_the_widest_vector_instructions():
     from conceptact.machine import machine_label
 

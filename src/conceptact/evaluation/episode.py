@@ -17,6 +17,7 @@ import numpy as np
 from conceptact.constants import TASK
 from conceptact.evaluation.results import CURVE_BINS, ConceptPrediction, EpisodeResult
 from conceptact.sim.tasks import Configuration
+from conceptact.threads import poll_cores
 
 
 class EpisodeRun:
@@ -97,6 +98,7 @@ def run_lockstep(policy, runs: list[EpisodeRun]) -> list[EpisodeResult]:
             actions = policy.select_action(batch).detach().cpu().numpy()  # (B, A)
             for row, run in enumerate(active):
                 run.step(actions[row], row)
+            poll_cores()  # other work came to share the cores: stop spinning threads on theirs
             if any(r.done for r in active):
                 results += [r.finish(row) for row, r in enumerate(active) if r.done]
                 keep = [row for row, r in enumerate(active) if not r.done]

@@ -20,6 +20,7 @@ from conceptact.policies import make_policy
 from conceptact.policies.common.pretrained import atomic_write_bytes
 from conceptact.run_layout import eval_path, last_pointer
 from conceptact.seeding import set_seed
+from conceptact.threads import poll_cores
 from conceptact.training.checkpoint import (
     last_checkpoint,
     prune_checkpoints,
@@ -164,6 +165,8 @@ class _Run:
                 with self.stop.deferred():  # a stop asked for now waits for the step to be kept
                     done = self.step(model, batches, step)
                     bar.update(1)
+                    if poll_cores() is not None and info.is_main:  # other work came to share the cores
+                        record_machine(self.run_dir, done, self.device)  # from here on, this many threads
                     reach = self.reach(done)
                     self.metrics.update(reach)
                     if done % cfg.log_every == 0 or done == cfg.steps or "concept_signal" in self.metrics or reach:
