@@ -25,6 +25,9 @@ processes only inside their session; each session gets its share first. A ``nice
 31 samples/s each) until its session's autogroup was set to 19. So a ``nice``d process that leads its own
 session (``setsid nice -n 10 conceptact sweep …``) gives the session its nice (:func:`yield_session`);
 one that shares a session with a shell leaves it alone, since that would lower the shell too.
+
+The start-up sample cannot see work that starts at the same moment or later; :class:`CoreWatch`, polled
+between training and rollout steps, narrows the thread team then (docs/performance.md, "Beside another job").
 """
 
 from __future__ import annotations
