@@ -180,10 +180,10 @@ def table(out: Path) -> str:
     groups: dict[tuple[str, str], list[dict]] = {}
     for r in read_records(out):
         groups.setdefault((r["task"], r["variant"]), []).append(r)
-    shipped = {t: _mean([r["val_l1"] for r in rs]) for (t, v), rs in groups.items() if v == "as shipped"}
+    shipped = {(t, r["seed"]): r["val_l1"] for (t, v), rs in groups.items() if v == "as shipped" for r in rs}
     rows = [
-        "| task | variant | seeds | concept acc. @1000 / @2000 / end | weakest class at the end | val L1 (÷ shipped) "
-        "| score | success | reach of the directed class | signal (median) |",
+        "| task | variant | seeds | concept acc. @1000 / @2000 / end | weakest class at the end "
+        "| val L1 (÷ shipped, same seeds) | score | success | reach of the directed class | signal (median) |",
         "| --- | --- | ---: | --- | --- | --- | ---: | ---: | ---: | ---: |",
     ]
     fmt = lambda v, f="{:.2f}": "-" if v is None else f.format(v)  # noqa: E731
@@ -195,7 +195,8 @@ def table(out: Path) -> str:
         finals = {c: v for c, v in finals.items() if v is not None}
         weakest = min(finals, key=lambda c: finals[c]) if finals else None
         l1 = _mean([r["val_l1"] for r in records])
-        ratio = l1 / shipped[task] if l1 is not None and shipped.get(task) else None
+        pairs = [(r["val_l1"], shipped[(task, r["seed"])]) for r in records if (task, r["seed"]) in shipped]
+        ratio = _mean([v for v, _ in pairs]) / _mean([b for _, b in pairs]) if pairs else None  # the same seeds
         reach = _mean([r.get("reach", {}).get(DIRECTED[task]) for r in records])
         signal = _mean([statistics.median(r["concept_signal"]) if r["concept_signal"] else None for r in records])
         rows.append(
@@ -234,11 +235,12 @@ def along(out: Path) -> str:
     for (task, variant), records in sorted(groups.items()):
         at = points(records[0]["steps"])
         mean = curve(records, ["mean"], at)
-        heads = groups.get((task, REFERENCES[0][1]))
+        heads = {h["seed"]: h for h in groups.get((task, REFERENCES[0][1]), [])}
+        common = [r for r in records if r["seed"] in heads]  # compared on the seeds both have
         versus = "-"
-        if heads and variant != REFERENCES[0][1] and heads[0]["steps"] == records[0]["steps"]:
-            ref = curve(heads, ["mean"], at)
-            versus = " ".join("-" if a is None or h is None else "yes" if a >= h else "no" for a, h in zip(mean, ref))
+        if common and variant != REFERENCES[0][1] and heads[common[0]["seed"]]["steps"] == records[0]["steps"]:
+            ours, ref = curve(common, ["mean"], at), curve([heads[r["seed"]] for r in common], ["mean"], at)
+            versus = " ".join("-" if a is None or h is None else "yes" if a >= h else "no" for a, h in zip(ours, ref))
         colours = sorted({c for r in records for c in r["concept_accuracy"] if c.endswith("_color")})
         finals = {c: _mean([_at(r["concept_accuracy"].get(c, {}), at[-1]) for r in records]) for c in colours}
         finals = {c: v for c, v in finals.items() if v is not None}

@@ -44,26 +44,32 @@ def test_full_budget_is_each_tasks_demo_budget():
             bench.steps_arg(bad)
 
 
-def test_along_training_reads_every_2000_steps_against_heads_and_the_colour_classes(tmp_path):
-    def record(variant, seed, mean, colours):
+def test_the_tables_compare_a_variant_with_the_references_on_the_seeds_both_have(tmp_path):
+    def record(variant, seed, mean, colours, val_l1=0.1):
         windows = lambda values: dict(zip(("500", "2000", "4000", "5000"), [0.0, *values]))  # noqa: E731
         accuracy = {"mean": windows(mean), "ordering": windows(mean)}
         accuracy |= {f"object_{i}_color": windows(v) for i, v in enumerate(colours)}
         path = tmp_path / "ordering" / bench.slug(variant) / f"s{seed}.json"
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(
-            json.dumps({"task": "ordering", "variant": variant, "steps": 5000, "concept_accuracy": accuracy})
-        )
+        fields = {"task": "ordering", "variant": variant, "seed": seed, "steps": 5000, "concept_accuracy": accuracy}
+        fields |= {"val_l1": val_l1, "train_configs": {"mean_score": 1.0, "success_rate": 0.5}}
+        path.write_text(json.dumps({**fields, "concept_signal": [0.1], "reach": {}}))
 
     assert bench.points(5000) == [2000, 4000, 5000] and bench.points(4000) == [2000, 4000]
     record("Heads as shipped", 0, [0.5, 0.7, 0.8], [[0.5, 0.7, 0.8]])
-    record("nll", 0, [0.6, 0.6, 0.9], [[0.2, 0.4, 0.6], [0.4, 0.6, 1.0]])
-    record("nll", 1, [0.4, 0.6, 0.9], [[0.2, 0.4, 0.8], [0.4, 0.6, 1.0]])
+    record("as shipped", 0, [0.3, 0.3, 0.3], [[0.3, 0.3, 0.3]], val_l1=0.10)
+    record("nll", 0, [0.6, 0.6, 0.9], [[0.2, 0.4, 0.6], [0.4, 0.6, 1.0]], val_l1=0.11)
+    record("nll", 1, [0.2, 0.6, 0.9], [[0.2, 0.4, 0.8], [0.4, 0.6, 1.0]], val_l1=0.20)
     rows = {line.split(" | ")[1]: line for line in bench.along(tmp_path).splitlines()[2:]}
-    # means over seeds, read at 2000, 4000 and the end (not the 500 window); 0.5 at 2000 ties Heads: "yes"
-    assert "| 0.50 / 0.60 / 0.90 | yes no yes |" in rows["nll"]
+    # means over seeds, read at 2000, 4000 and the end (not the 500 window)
+    assert "| nll | 2 | 0.40 / 0.60 / 0.90 |" in rows["nll"]
+    # against Heads on seed 0 only, the one Heads has: 0.6 ≥ 0.5 at 2000 (both seeds' 0.4 would not be)
+    assert "| yes no yes |" in rows["nll"]
     assert "| 0.30 / 0.50 / 0.85 | object_0_color 0.70 |" in rows["nll"]
     assert "| 0.50 / 0.70 / 0.80 | - |" in rows["Heads as shipped"]
+    # the validation L1 against the shipped layer's on the same seeds: 0.11 / 0.10, not 0.155 / 0.10
+    row = next(line for line in bench.table(tmp_path).splitlines() if "| nll |" in line)
+    assert "| 0.1550 (1.100) |" in row
 
 
 @pytest.mark.slow
