@@ -139,7 +139,8 @@ def job(spec: dict) -> dict:
         "seed": spec["seed"],
         "steps": spec["steps"],
         "overrides": spec["overrides"],
-        "train_wall_s": round(wall, 1),
+        "train_wall_s": round(wall, 1),  # this call's, which a resumed job's is only part of
+        "train_time_s": max((float(r.get("train_time_s", 0.0)) for r in logged), default=0.0),
         "concept_accuracy": concept_windows(logged),
         "concept_signal": [r["concept_signal"] for r in logged if "concept_signal" in r],
         "val_l1": val[-1]["l1_loss"] if val else None,
@@ -154,7 +155,7 @@ def job(spec: dict) -> dict:
     print(
         f"[{spec['task']} {spec['variant']} s{spec['seed']}] concept accuracy at the end "
         f"{list(acc.values())[-1] if acc else float('nan'):.2f}, val L1 {record['val_l1']}, "
-        f"score {result.mean_score:.2f}; {wall / 60:.1f} min",
+        f"score {result.mean_score:.2f}; trained {record['train_time_s'] / 60:.1f} min, this call {wall / 60:.1f} min",
         flush=True,
     )
     return record

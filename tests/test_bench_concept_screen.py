@@ -88,6 +88,7 @@ def test_screening_at_a_toy_size(tmp_path):
     assert set(records) == {"Heads as shipped", "as shipped", "nll"}
     shipped = records["as shipped"]
     assert shipped["steps"] == 4 and shipped["train_configs"]["episodes"] == 1
+    assert shipped["train_time_s"] > 0  # the run's own training time, whichever call trained it
     assert set(shipped["reach"]) == {"shape", "color", "location", "target"}
     assert "reach" not in records["Heads as shipped"]  # no concept pathway into its actions
     assert shipped["concept_accuracy"]["mean"] and shipped["val_l1"] is not None
