@@ -38,6 +38,7 @@ import time
 from collections.abc import Mapping, MutableMapping
 
 PROCESSES_VAR = "CONCEPTACT_PROCESSES"
+SHARING_VARS = ("LOCAL_WORLD_SIZE", PROCESSES_VAR)  # torchrun's, then the sweep executor's and the workers'
 WATCH_VAR = "CONCEPTACT_WATCH_CORES"  # "0": keep the start's thread count (bit-exact repeats; the test suite)
 AUTOGROUP = "/proc/self/autogroup"
 SAMPLE_S = 0.05  # long enough for 5 clock ticks (USER_HZ = 100) per core, short beside torch's import
@@ -46,7 +47,7 @@ BUSY_FROM = 0.5  # cores kept busy by others before a lone process stops spinnin
 
 def processes_sharing(env: Mapping[str, str]) -> int:
     """How many torch processes of one job run on this machine (1 when nothing says otherwise)."""
-    for var in ("LOCAL_WORLD_SIZE", PROCESSES_VAR):
+    for var in SHARING_VARS:
         value = env.get(var, "").strip()
         if value:
             try:
@@ -93,19 +94,27 @@ def busy_ratio(before: str, after: str, cpus: set[int], count_nice: bool, own_ti
     return max(0.0, (busy1 - busy0 - own_ticks) / (total1 - total0)) * listed
 
 
+def _read_stat() -> str:
+    with open("/proc/stat") as f:
+        return f.read()
+
+
+def _affinity() -> set[int]:
+    """The cores this process may run on (containers and ``taskset`` narrow the mask)."""
+    return os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set(range(os.cpu_count() or 1))
+
+
 def busy_cores(sample_s: float = SAMPLE_S) -> float:
     """Cores this process may run on that other work at its priority or higher keeps busy (0.0 where
     ``/proc/stat`` cannot be read: then nothing is known to share them).
     """
     try:
         cpus = os.sched_getaffinity(0)
-        with open("/proc/stat") as f:
-            before = f.read()
+        before = _read_stat()
         own = time.process_time()
         time.sleep(sample_s)
         own = time.process_time() - own
-        with open("/proc/stat") as f:
-            after = f.read()
+        after = _read_stat()
         count_nice = os.getpriority(os.PRIO_PROCESS, 0) > 0  # beside a nice'd job, an un-nice'd process wins
         return busy_ratio(before, after, cpus, count_nice, own * os.sysconf("SC_CLK_TCK"))
     except (AttributeError, OSError, ValueError):  # this runs at import: a strange /proc must not stop it
@@ -147,9 +156,9 @@ class CoreWatch:
         self.every_s, self.read_stat, self.own_cpu_s, self.clock = every_s, read_stat or _read_stat, own_cpu_s, clock
         self.get_threads, self.set_threads = get_threads or torch.get_num_threads, set_threads or torch.set_num_threads
         self.full = self.get_threads()
-        self.cores = cores if cores is not None else available_cores()
-        self.cpus = set(range(self.cores)) if cores is not None else _affinity()
-        told = any(env.get(v, "").strip() for v in ("OMP_NUM_THREADS", "LOCAL_WORLD_SIZE", PROCESSES_VAR))
+        self.cpus = set(range(cores)) if cores is not None else _affinity()
+        self.cores = len(self.cpus)
+        told = any(env.get(v, "").strip() for v in ("OMP_NUM_THREADS", *SHARING_VARS))
         self.enabled = self.full > 1 and not told and env.get(WATCH_VAR, "").strip() != "0"
         self.count_nice = os.getpriority(os.PRIO_PROCESS, 0) > 0
         self.tick_s = 1.0 / os.sysconf("SC_CLK_TCK")
@@ -196,18 +205,9 @@ def poll_cores() -> int | None:
     return _WATCH.poll()
 
 
-def _read_stat() -> str:
-    with open("/proc/stat") as f:
-        return f.read()
-
-
-def _affinity() -> set[int]:
-    return os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set(range(os.cpu_count() or 1))
-
-
 def available_cores() -> int:
     """Cores this process may run on (its affinity mask, which containers and ``taskset`` narrow)."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return len(_affinity())
 
 
 def configure(
