@@ -262,10 +262,20 @@ def test_a_thread_change_mid_run_is_recorded_from_its_step(dataset, tmp_path, mo
     from conceptact.machine import read_machines
     from conceptact.training import trainer
 
-    calls = iter([None, None, 1, None, None, None])  # the watch narrows the team after the third step
-    monkeypatch.setattr(trainer, "poll_cores", lambda: next(calls))
-    train(tiny_config(dataset, tmp_path / "run", steps=6))
-    assert [m["from_step"] for m in read_machines(tmp_path / "run")] == [0, 3]
+    start, calls = torch.get_num_threads(), iter(range(6))
+
+    def changes_after_the_third_step():  # as the watch would, here or in an evaluation's rollouts
+        if next(calls) == 2:
+            torch.set_num_threads(start + 1)
+
+    monkeypatch.setattr(trainer, "poll_cores", changes_after_the_third_step)
+    try:
+        train(tiny_config(dataset, tmp_path / "run", steps=6))
+    finally:
+        torch.set_num_threads(start)
+    machines = read_machines(tmp_path / "run")
+    assert [m["from_step"] for m in machines] == [0, 3]
+    assert [m["torch_threads"] for m in machines] == [start, start + 1]
 
 
 def test_machine_labels_name_the_widest_vector_instructions():

@@ -129,6 +129,7 @@ class _Run:
         self.reach_obs: dict | bool | None = None  # the fixed observations (False: too few episodes), loaded once
         self.tic, self.window = time.perf_counter(), 0  # the throughput window: training time only
         self.logger = self.stop = None
+        self.threads = torch.get_num_threads()  # what machines.jsonl says this stretch trains with
 
     def averaged(self):
         """The weights that checkpoints and evaluations use (the EMA's, where there is one) put in for a while."""
@@ -165,8 +166,11 @@ class _Run:
                 with self.stop.deferred():  # a stop asked for now waits for the step to be kept
                     done = self.step(model, batches, step)
                     bar.update(1)
-                    if poll_cores() is not None and info.is_main:  # other work came to share the cores
-                        record_machine(self.run_dir, done, self.device)  # from here on, this many threads
+                    poll_cores()  # other work came to share the cores, or left them
+                    if torch.get_num_threads() != self.threads:  # here, or in the rollouts of an evaluation
+                        self.threads = torch.get_num_threads()
+                        if info.is_main:
+                            record_machine(self.run_dir, done, self.device)  # from here on, this many threads
                     reach = self.reach(done)
                     self.metrics.update(reach)
                     if done % cfg.log_every == 0 or done == cfg.steps or "concept_signal" in self.metrics or reach:
