@@ -176,11 +176,25 @@ def _mean(values: list) -> float | None:
     return statistics.mean(values) if values else None
 
 
-def table(out: Path) -> str:
-    """One row per task × variant: means over seeds of what the protocol judges on."""
+def grouped(out: Path) -> dict[tuple[str, str], list[dict]]:
+    """OUT's records by (task, variant)."""
     groups: dict[tuple[str, str], list[dict]] = {}
     for r in read_records(out):
         groups.setdefault((r["task"], r["variant"]), []).append(r)
+    return groups
+
+
+def weakest(records: list[dict], classes, step: int) -> tuple[str | None, float | None]:
+    """The class of ``classes`` with the lowest mean accuracy over ``records`` at ``step``, and that mean."""
+    finals = {c: _mean([_at(r["concept_accuracy"].get(c, {}), step) for r in records]) for c in classes}
+    finals = {c: v for c, v in finals.items() if v is not None}
+    name = min(finals, key=lambda c: finals[c]) if finals else None
+    return name, finals.get(name)
+
+
+def table(out: Path) -> str:
+    """One row per task × variant: means over seeds of what the protocol judges on."""
+    groups = grouped(out)
     shipped = {(t, r["seed"]): r["val_l1"] for (t, v), rs in groups.items() if v == "as shipped" for r in rs}
     rows = [
         "| task | variant | seeds | concept acc. @1000 / @2000 / end | weakest class at the end "
@@ -192,9 +206,7 @@ def table(out: Path) -> str:
         end = records[0]["steps"]
         acc = [_mean([_at(r["concept_accuracy"].get("mean", {}), s) for r in records]) for s in (1000, 2000, end)]
         classes = {c for r in records for c in r["concept_accuracy"] if c != "mean"}
-        finals = {c: _mean([_at(r["concept_accuracy"].get(c, {}), end) for r in records]) for c in classes}
-        finals = {c: v for c, v in finals.items() if v is not None}
-        weakest = min(finals, key=lambda c: finals[c]) if finals else None
+        low, low_acc = weakest(records, sorted(classes), end)  # sorted: a tie names the same class each run
         l1 = _mean([r["val_l1"] for r in records])
         pairs = [(r["val_l1"], shipped[(task, r["seed"])]) for r in records if (task, r["seed"]) in shipped]
         ratio = _mean([v for v, _ in pairs]) / _mean([b for _, b in pairs]) if pairs else None  # the same seeds
@@ -202,7 +214,7 @@ def table(out: Path) -> str:
         signal = _mean([statistics.median(r["concept_signal"]) if r["concept_signal"] else None for r in records])
         rows.append(
             f"| {task} | {variant} | {len(records)} | {' / '.join(fmt(a) for a in acc)} "
-            f"| {weakest or '-'} {fmt(finals.get(weakest))} | {fmt(l1, '{:.4f}')} ({fmt(ratio, '{:.3f}')}) "
+            f"| {low or '-'} {fmt(low_acc)} | {fmt(l1, '{:.4f}')} ({fmt(ratio, '{:.3f}')}) "
             f"| {fmt(_mean([r['train_configs']['mean_score'] for r in records]))} "
             f"| {fmt(_mean([r['train_configs']['success_rate'] for r in records]), '{:.0%}')} "
             f"| {fmt(reach, '{:.2%}')} | {fmt(signal, '{:.3f}')} |"
@@ -218,9 +230,7 @@ def points(end: int, every: int = 2000) -> list[int]:
 def along(out: Path) -> str:
     """Concept accuracy along training against Heads at every 2000 steps (the issue's target), and for
     ordering the per-zone colour classes, which the protocol judges separately; means over seeds."""
-    groups: dict[tuple[str, str], list[dict]] = {}
-    for r in read_records(out):
-        groups.setdefault((r["task"], r["variant"]), []).append(r)
+    groups = grouped(out)
     rows = [
         "| task | variant | seeds | concept acc. at every 2000 steps and the end | ≥ Heads at each point "
         "| colour classes at the same points | weakest colour class at the end |",
@@ -243,13 +253,11 @@ def along(out: Path) -> str:
             ours, ref = curve(common, ["mean"], at), curve([heads[r["seed"]] for r in common], ["mean"], at)
             versus = " ".join("-" if a is None or h is None else "yes" if a >= h else "no" for a, h in zip(ours, ref))
         colours = sorted({c for r in records for c in r["concept_accuracy"] if c.endswith("_color")})
-        finals = {c: _mean([_at(r["concept_accuracy"].get(c, {}), at[-1]) for r in records]) for c in colours}
-        finals = {c: v for c, v in finals.items() if v is not None}
-        weakest = min(finals, key=lambda c: finals[c]) if finals else None
+        low, low_acc = weakest(records, colours, at[-1])
         rows.append(
             f"| {task} | {variant} | {len(records)} | {' / '.join(fmt(a) for a in mean)} | {versus} "
             f"| {' / '.join(fmt(a) for a in curve(records, colours, at)) if colours else '-'} "
-            f"| {f'{weakest} {fmt(finals[weakest])}' if weakest else '-'} |"
+            f"| {f'{low} {fmt(low_acc)}' if low else '-'} |"
         )
     return "\n".join(rows)
 
