@@ -12,10 +12,7 @@
 # Long runs go from a snapshot of the tree, so that editing the checkout cannot reach a running worker:
 #   git worktree add --detach ../snap HEAD && SNAP=../snap setsid nice -n 10 benchmarks/concept_screen.sh > LOG 2>&1 &
 set -euo pipefail
-# Started with setsid, this script leads its session: give the session its nice (conceptact/threads.py).
-if [ "$(ps -o sid= -p $$ | tr -d ' ')" = "$$" ] && [ -w /proc/self/autogroup ]; then
-  echo "$(nice)" > /proc/self/autogroup || true
-fi
+source "$(dirname "${BASH_SOURCE[0]}")/chain_env.sh"
 FULL=0
 if [ "${1:-}" = --full ]; then
   FULL=1; shift
@@ -27,9 +24,6 @@ fi
 OUT=${1:-outputs/screen}
 [ $# -gt 0 ] && shift
 mkdir -p "$OUT"
-SNAP=${SNAP:-.}
-PY=${PYTHON:-.venv/bin/python}
-export PYTHONPATH="$SNAP/src${PYTHONPATH:+:$PYTHONPATH}" MUJOCO_GL=${MUJOCO_GL:-egl}
 # The two task processes start together, so neither sees the other keep a core busy (conceptact/threads.py):
 # say so, or each spins two OpenMP threads on both cores (100 % system time,
 # steps about 20x slower: 100 steps in 15 minutes, 2026-12-25).

@@ -8,15 +8,8 @@
 # Long runs go from a snapshot of the tree, so that editing the checkout cannot reach a running worker:
 #   git worktree add --detach ../snap HEAD && SNAP=../snap setsid nice -n 10 benchmarks/draws_levers.sh > LOG 2>&1 &
 set -euo pipefail
-# Started with setsid, this script leads its session: give the session its nice, which is what ranks it against
-# other sessions where the kernel groups by session (autogroup; conceptact/threads.py, yield_session).
-if [ "$(ps -o sid= -p $$ | tr -d ' ')" = "$$" ] && [ -w /proc/self/autogroup ]; then
-  echo "$(nice)" > /proc/self/autogroup || true
-fi
+source "$(dirname "${BASH_SOURCE[0]}")/chain_env.sh"
 OUT=${1:-outputs/draws}
-SNAP=${SNAP:-.}
-PY=${PYTHON:-.venv/bin/python}
-export PYTHONPATH="$SNAP/src${PYTHONPATH:+:$PYTHONPATH}" MUJOCO_GL=${MUJOCO_GL:-egl}
 DRAWS=("$PY" "$SNAP/benchmarks/bench_draws.py" --seeds 0 1 2 3 4 --out "$OUT")
 
 data() {  # the demo's data (seed 0, three episodes per training configuration) at a demonstrator noise

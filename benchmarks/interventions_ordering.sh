@@ -9,13 +9,8 @@
 # Copy docs/concept_signal/full into outputs/full and docs/interventions/*.jsonl into outputs/interventions
 # first, so that what is recorded is not run again.
 set -euo pipefail
-if [ "$(ps -o sid= -p $$ | tr -d ' ')" = "$$" ] && [ -w /proc/self/autogroup ]; then
-  echo "$(nice)" > /proc/self/autogroup || true
-fi
-SNAP=${SNAP:-.}
-PY=${PYTHON:-.venv/bin/python}
+source "$(dirname "${BASH_SOURCE[0]}")/chain_env.sh"
 # It runs beside the screening's two processes: one thread, passive (conceptact/threads.py).
-export PYTHONPATH="$SNAP/src${PYTHONPATH:+:$PYTHONPATH}" MUJOCO_GL=${MUJOCO_GL:-egl}
 export CONCEPTACT_PROCESSES=${CONCEPTACT_PROCESSES:-2}
 for seed in 0 1; do
   "$PY" "$SNAP/benchmarks/bench_concept_screen.py" --dataset outputs/ordering_data --steps 12000 --seeds $seed \
