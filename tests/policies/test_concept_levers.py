@@ -33,6 +33,26 @@ def test_normal_embedding_init_changes_the_embeddings_alone():
     assert float(torch.cat([c.embeddings.flatten() for c in small.model.concept_layer.classes]).std()) < 0.15
 
 
+@pytest.mark.parametrize("arrangement", ["after", "beside"])
+def test_residual_projection_init_passes_x_and_opens_the_concept_blocks(arrangement):
+    xavier = _built(concept_arrangement=arrangement, concept_proj_init="xavier")
+    residual = _built(concept_arrangement=arrangement, concept_proj_init="residual").eval()
+    a, b = xavier.state_dict(), residual.state_dict()
+    changed = {k for k in a if not torch.equal(a[k], b[k])}
+    assert changed == {"model.concept_layer.proj.weight", "model.concept_layer.proj.bias"}  # the same draws else
+    proj = residual.model.concept_layer.proj
+    torch.testing.assert_close(proj.weight[:, :32], torch.eye(32))  # X (beside: A) passes unchanged
+    assert not proj.bias.any()
+    torch.testing.assert_close(proj.weight[:, 32:], xavier.model.concept_layer.proj.weight[:, 32:])  # Xavier's
+    obs = _obs(synthetic_batch(residual.config, batch_size=2))
+    residual.intervene({"target": "A"})
+    forced_a = residual.predict_chunk(obs)
+    residual.intervene({"target": "B"})
+    assert (residual.predict_chunk(obs) - forced_a).abs().max() > 1e-4  # the branch reaches the chunk at once
+    with pytest.raises(ValueError, match="concept_proj_init='open': expected one of 'xavier', 'identity', 'residual'"):
+        tiny_config("conceptact", concept_proj_init="open")
+
+
 def test_positions_in_the_concept_queries_change_the_readings_not_the_shapes():
     base = _built().eval()
     placed = _built(concept_query_position=True).eval()

@@ -32,7 +32,9 @@ class ConceptACTConfig(ConceptConfigMixin, ACTConfig):
     # Initial W of Y = W [X; o^(1); …; o^(K)]. `xavier`: like the other encoder matrices (the paper says
     # nothing). `identity`: W = [I 0 … 0], so the layer starts as the plain encoder layer and the decoder
     # first sees what ACT's would; the concept outputs enter as W's other blocks learn (docs/learning.md).
-    concept_proj_init: Literal["xavier", "identity"] = "xavier"
+    # `residual`: X's block the identity as in `identity`, the concept blocks Xavier as in `xavier`, so the
+    # branch reaches the decoder from the first step without passing the trunk through a random map.
+    concept_proj_init: Literal["xavier", "identity", "residual"] = "xavier"
     # Learning rate of the concept attention itself (value embeddings E_j and their Q/K/V/O maps; not the
     # shared trunk, not W_proj). None: `lr`. AdamW's steps do not scale with λ, so this, not λ, sets how fast
     # the concept layer fits its targets (a lever of issue 21: docs/learning.md).
@@ -76,7 +78,7 @@ class ConceptACTConfig(ConceptConfigMixin, ACTConfig):
             raise ValueError(f"{name}.concept_pool='scene': no camera named 'scene' among {list(self.cameras)}")
         if self.concept_arrangement not in ("after", "beside"):
             raise ValueError(f"{name}.concept_arrangement={self.concept_arrangement!r}: expected 'after' or 'beside'")
-        if self.concept_proj_init not in ("xavier", "identity"):
+        if self.concept_proj_init not in ("xavier", "identity", "residual"):
             raise ValueError(
-                f"{type(self).__name__}.concept_proj_init={self.concept_proj_init!r}: expected 'xavier' or 'identity'"
+                f"{name}.concept_proj_init={self.concept_proj_init!r}: expected 'xavier', 'identity' or 'residual'"
             )

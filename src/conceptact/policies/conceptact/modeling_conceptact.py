@@ -101,11 +101,13 @@ class ConceptACT(ACT):
         if self.config.concept_embedding_init == "normal":
             for cls in self.concept_layer.classes:
                 nn.init.normal_(cls.embeddings, std=self.config.concept_embedding_std)
-        if self.config.concept_proj_init == "identity":
+        if self.config.concept_proj_init in ("identity", "residual"):
             proj, D = self.concept_layer.proj, self.config.dim_model
             with torch.no_grad():
-                proj.weight.zero_()
-                # after: (D, (K+1)·D), Y = X at the start; beside: (D, 2·D), the concept half closed.
+                if self.config.concept_proj_init == "identity":
+                    # after: (D, (K+1)·D), Y = X at the start; beside: (D, 2·D), the concept half closed.
+                    proj.weight.zero_()
+                # residual: the concept blocks keep the Xavier draw above; X (beside: A) passes unchanged.
                 proj.weight[:, :D].copy_(torch.eye(D))
                 proj.bias.zero_()
 
