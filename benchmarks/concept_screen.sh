@@ -36,6 +36,7 @@ COMMON=(
   --variant "E ~ N(0,1): $NORMAL"
   --variant "nll + E ~ N(0,1): $NLL $NORMAL"
   --variant "nll + E ~ N(0,1) + xavier proj: $NLL $NORMAL --policy.concept_proj_init=xavier"
+  --variant "nll + E ~ N(0,1) + residual proj: $NLL $NORMAL --policy.concept_proj_init=residual"  # amended 2026-12-25
   --variant "query positions: --policy.concept_query_position=true"
   --variant "pool scene: --policy.concept_pool=scene"
   --variant "beside: --policy.concept_arrangement=beside"
