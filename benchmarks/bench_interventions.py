@@ -14,7 +14,9 @@ Per checkpoint (``LABEL=RUN_DIR``; a non-ConceptACT one is recorded as refusing,
   policy as it is, the directed class (sorting ``target``, ordering ``ordering``) set to each of its values,
   each class ablated (``uniform``) and ``all=uniform``. Each records the score under the task's own rule,
   success, grasp and the followed rate; the unforced run also gets, per directed value, the share of its
-  episodes that would count as following it anyway (the baseline the followed rates are read against).
+  episodes that would count as following it anyway (the baseline the followed rates are read against);
+- with ``--control``, the policy left alone once more at lockstep size 1: what the float rounding of another
+  batch size changes, the floor under an intervention's "outcomes changed".
 
 One JSON line per (label, split, intervention) in ``OUT/rollouts.jsonl`` and per label in
 ``OUT/sensitivity.jsonl``; a rerun skips what is there.
@@ -39,6 +41,7 @@ def parse() -> argparse.Namespace:
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--batch", type=int, default=4, help="episodes stepped in lockstep")
     p.add_argument("--max-steps", type=int, default=None, help="shorter episodes (smoke runs)")
+    p.add_argument("--control", action="store_true", help="also the policy left alone at batch 1 (rounding floor)")
     p.add_argument("--out", type=Path, default=Path("outputs/interventions"))
     p.add_argument("--table", type=Path, default=None, metavar="OUT")
     return p.parse_args()
@@ -56,28 +59,30 @@ def rollouts(policy, args, label: str, done: set) -> list[dict]:
     directed = DIRECTED[args.task]
     values = list(schema.classes[schema.names.index(directed)].values)
     plans = [{}] + [{directed: v} for v in values] + [{c: "uniform"} for c in schema.names] + [{"all": "uniform"}]
+    runs = [(plan, None) for plan in plans] + ([({}, CONTROL)] if args.control and args.batch != 1 else [])
     base = EvalConfig(task=args.task, rule=task.rule, split=args.split, episodes=args.episodes, seed=3000)
     base = base.replace(batch=args.batch, max_steps=args.max_steps)
     if args.split == "train":
         base = base.replace(configs=tuple(c.id for c in task.spread_configurations("train", args.episodes)))
     configs = {c.id: c for c in task.configurations}
     records = []
-    for plan in plans:
-        key = (label, args.split, json.dumps(plan, sort_keys=True))
-        if key in done:
+    for plan, control in runs:
+        if _key(label, args.split, plan, control) in done:
             continue
-        result = evaluate_policy(policy, base.replace(interventions=plan or None), progress=False)
+        config = base.replace(interventions=plan or None, **({"batch": 1} if control else {}))
+        result = evaluate_policy(policy, config, progress=False)
         record = {
             "label": label,
             "split": args.split,
             "task": args.task,
             "interventions": plan,
+            **({"control": control} if control else {}),
             **{k: result.summary()[k] for k in ("mean_score", "max_score", "success_rate", "grasp_rate", "episodes")},
             "followed_rate": result.followed_rate,
             "outcomes": [e.outcome for e in result.episodes],
             "configs": [e.config_id for e in result.episodes],
         }
-        if not plan:  # how often the policy left alone lands where each directed value would send it
+        if not plan and not control:  # how often the policy left alone lands where each directed value would send it
             record["would_follow"] = {
                 f"{directed}={v}": sum(
                     bool(followed(args.task, task.rule, configs[e.config_id], e.outcome, {directed: v}))
@@ -87,7 +92,7 @@ def rollouts(policy, args, label: str, done: set) -> list[dict]:
                 for v in values
             }
         records.append(record)
-        forced = ", ".join(f"{k}={v}" for k, v in plan.items()) or "none"
+        forced = _name(record)
         rate = "-" if result.followed_rate is None else f"{result.followed_rate:.0%}"
         print(
             f"[{label} {args.split}] {forced}: followed {rate}, success {result.success_rate:.0%}, "
@@ -96,6 +101,20 @@ def rollouts(policy, args, label: str, done: set) -> list[dict]:
         )
         _append(args.out / "rollouts.jsonl", record)
     return records
+
+
+CONTROL = "batch 1"  # the control run's name: the policy left alone, one episode per policy call
+
+
+def _key(label: str, split: str, plan: dict, control: str | None = None) -> tuple:
+    """What a rerun skips: one line per (checkpoint, split, intervention, control)."""
+    return label, split, json.dumps(plan, sort_keys=True), control
+
+
+def _name(record: dict) -> str:
+    """The intervention as the tables print it: "target=B", "none", "none (control: batch 1)"."""
+    forced = ", ".join(f"{k}={v}" for k, v in record["interventions"].items()) or "none"
+    return f"{forced} (control: {record['control']})" if record.get("control") else forced
 
 
 def _append(path: Path, record: dict) -> None:
@@ -119,8 +138,7 @@ def main() -> int:
     from conceptact.training.checkpoint import resolve_policy_dir
 
     done = {
-        (r["label"], r["split"], json.dumps(r["interventions"], sort_keys=True))
-        for r in _read(args.out / "rollouts.jsonl")
+        _key(r["label"], r["split"], r["interventions"], r.get("control")) for r in _read(args.out / "rollouts.jsonl")
     }
     measured = {r["label"] for r in _read(args.out / "sensitivity.jsonl")}
     obs = fixed_observations(args.dataset) if args.dataset else None
@@ -163,12 +181,12 @@ def table(out: Path) -> str:
         "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     records = _read(out / "rollouts.jsonl")
-    baselines = {(r["label"], r["split"]): r for r in records if not r["interventions"]}
+    baselines = {(r["label"], r["split"]): r for r in records if not r["interventions"] and not r.get("control")}
     first = {}  # (label, split) → where it first appears: a resumed run's later rows join their checkpoint's
     for i, r in enumerate(records):
         first.setdefault((r["label"], r["split"]), i)
     for r in sorted(records, key=lambda r: first[(r["label"], r["split"])]):
-        forced = ", ".join(f"{k}={v}" for k, v in r["interventions"].items()) or "none"
+        forced = _name(r)
         base = baselines.get((r["label"], r["split"]), {})
         would = base.get("would_follow", {}).get(forced)
         rate = r["followed_rate"]
@@ -220,7 +238,7 @@ def placements(records: list[dict]) -> list[str]:
             (obj,) = task.configuration(config_id).objects
             where = counts.setdefault(f"{obj['color']} {obj['shape']}", {"A": 0, "B": 0, None: 0})
             where[outcome.get("area")] += 1
-        forced = ", ".join(f"{k}={v}" for k, v in r["interventions"].items()) or "none"
+        forced = _name(r)
         for name, where in counts.items():
             lines.append(f"| {r['label']} | {forced} | {name} | {where['A']} | {where['B']} | {where[None]} |")
     return lines
@@ -228,7 +246,7 @@ def placements(records: list[dict]) -> list[str]:
 
 def _changed(record: dict, base: dict) -> str:
     """How many episodes ended otherwise than the policy left alone (the same episode seeds), as "k of n"."""
-    if not record["interventions"] or not base or len(record.get("outcomes", ())) != len(base.get("outcomes", ())):
+    if record is base or not base or len(record.get("outcomes", ())) != len(base.get("outcomes", ())):
         return "-"
     changed = sum(a != b for a, b in zip(record["outcomes"], base["outcomes"]))
     return f"{changed} of {len(base['outcomes'])}"

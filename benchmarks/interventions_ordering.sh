@@ -19,7 +19,7 @@ for seed in 0 1; do
     "ord12k-xavier-s$seed=outputs/full/ordering/xavier_proj/runs/s$seed"; do
     for split in train eval; do
       "$PY" "$SNAP/benchmarks/bench_interventions.py" --checkpoint "$pair" --dataset outputs/ordering_data \
-        --task ordering --split $split --episodes 20 --out outputs/interventions
+        --task ordering --split $split --episodes 20 --out outputs/interventions --control
     done
   done
 done

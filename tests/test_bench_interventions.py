@@ -37,3 +37,24 @@ def test_placements_count_each_object_where_it_ended():
     ]
     lines = bench.placements(rows)
     assert lines[3:] == ["| x | none | red cube | 1 | 0 | 1 |", "| x | target=B | red cube | 0 | 2 | 0 |"]
+
+
+def test_the_rounding_control_is_read_against_the_policy_left_alone_not_taken_for_it(tmp_path):
+    import json
+
+    record = {"label": "x", "task": "sorting", "split": "train", "episodes": 2, "configs": ["a", "b"]}
+    score = {"mean_score": 3.0, "max_score": 3, "success_rate": 1.0, "grasp_rate": 1.0, "followed_rate": None}
+    rows = [
+        {**record, **score, "interventions": {}, "outcomes": [{"area": "A"}, {"area": "B"}], "would_follow": {}},
+        {**record, **score, "interventions": {}, "control": bench.CONTROL, "outcomes": [{"area": "A"}, {"area": "A"}]},
+        {**record, **score, "interventions": {"target": "A"}, "outcomes": [{"area": "A"}, {"area": "B"}]},
+    ]
+    rows[0]["would_follow"] = {"target=A": 0.5}
+    rows[2]["followed_rate"] = 0.5
+    (tmp_path / "rollouts.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    lines = bench.table(tmp_path).splitlines()
+    assert "| x | train | none | - | - | 100% | 100% | 3.00 / 3 | - |" in lines
+    assert "| x | train | none (control: batch 1) | - | - | 100% | 100% | 3.00 / 3 | 1 of 2 |" in lines
+    assert "| x | train | target=A | 50% | 50% | 100% | 100% | 3.00 / 3 | 0 of 2 |" in lines  # against the batch-4 run
+    keys = {bench._key(r["label"], r["split"], r["interventions"], r.get("control")) for r in rows}
+    assert len(keys) == 3  # a rerun skips the control only where the control itself is recorded
