@@ -109,7 +109,7 @@ def busy_cores(sample_s: float = SAMPLE_S) -> float:
     ``/proc/stat`` cannot be read: then nothing is known to share them).
     """
     try:
-        cpus = os.sched_getaffinity(0)
+        cpus = _affinity()
         before = _read_stat()
         own = time.process_time()
         time.sleep(sample_s)
