@@ -18,7 +18,11 @@ the episodes held out for the validation L1, which only that needs) plus the var
 - the reach of the directed class (sorting ``target``, ordering ``ordering``): the largest chunk change when
   it is forced, as a share of the joint's range (``conceptact.evaluation.sensitivity``). Heads has none.
 
-The held-out configurations are never evaluated here. A rerun skips finished jobs and resumes stopped ones.
+With ``--stop``, the protocol's stopping rule (amended 2026-12-25) decides at each job's start whether it still
+runs: a variant at the shipped layer's level on two ordering seeds runs nothing more, and once at most two variants
+are left, each with two ordering seeds, no job runs that would give a (task, variant) its third seed.
+
+The held-out configurations are never evaluated here. A rerun skips finished jobs and resumes interrupted ones.
 """
 
 from __future__ import annotations
@@ -37,6 +41,8 @@ from pathlib import Path
 WINDOW = 500  # steps per concept-accuracy window
 DIRECTED = {"sorting": "target", "ordering": "ordering"}
 REFERENCES = (("conceptact-heads", "Heads as shipped", []), ("conceptact", "as shipped", []))
+STOP_MARGIN = 0.05  # the stopping rule: no more than this above the shipped layer's accuracy ...
+STOP_SEEDS = 2  # ... on this many ordering seeds stops a variant; this many seeds each settle the screening
 
 
 def parse() -> tuple[argparse.Namespace, list[str]]:
@@ -52,6 +58,7 @@ def parse() -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--workers", type=int, default=None, help="jobs side by side (default: one per core)")
     p.add_argument("--out", type=Path, default=Path("outputs/screen"))
     p.add_argument("--table", type=Path, default=None, metavar="OUT", help="print OUT's table and exit")
+    p.add_argument("--stop", action="store_true", help="apply the protocol's stopping rule (and mark it in tables)")
     args, common = p.parse_known_args()  # --policy.FIELD=VALUE / --train.FIELD=VALUE for every job
     if args.table is None and not args.dataset:
         p.error("--dataset is required (or --table OUT)")
@@ -90,8 +97,14 @@ def concept_windows(records: list[dict]) -> dict[str, dict[str, float]]:
     }
 
 
-def job(spec: dict) -> dict:
-    """Train one (task, variant, seed), then measure it: the record written to disk."""
+def job(spec: dict) -> dict | None:
+    """Train one (task, variant, seed), then measure it: the record written to disk (None when the stopping
+    rule, read from the records at the job's start, says it no longer runs)."""
+    if spec.get("stop"):
+        reason = skip_reason(Path(spec["out"]), spec["task"], spec["variant"], spec["variants"])
+        if reason:
+            print(f"[{spec['task']} {spec['variant']} s{spec['seed']}] not run: {reason}", flush=True)
+            return None
     from conceptact.atomic import atomic_write_bytes
     from conceptact.evaluation import EvalConfig, evaluate_policy
     from conceptact.evaluation.sensitivity import concept_sensitivity, fixed_observations
@@ -184,6 +197,45 @@ def grouped(out: Path) -> dict[tuple[str, str], list[dict]]:
     return groups
 
 
+def _flat(record: dict, shipped: dict) -> bool:
+    """Whether ``record``'s mean concept accuracy is no more than STOP_MARGIN above ``shipped``'s (the same task,
+    seed and budget) at every point the issue's target is read at."""
+    at = points(record["steps"])
+    ours = [_at(record["concept_accuracy"].get("mean", {}), s) for s in at]
+    ref = [_at(shipped["concept_accuracy"].get("mean", {}), s) for s in at]
+    return all(a is not None and b is not None and a <= b + STOP_MARGIN for a, b in zip(ours, ref))
+
+
+def stopped(out: Path) -> set[str]:
+    """The variants the stopping rule stops: STOP_SEEDS ordering seeds each flat against the shipped layer."""
+    groups = grouped(out)
+    shipped = {r["seed"]: r for r in groups.get(("ordering", REFERENCES[1][1]), [])}
+    names = set()
+    for (task, variant), records in groups.items():
+        if task != "ordering" or variant in {name for _, name, _ in REFERENCES}:
+            continue
+        same = [(r, shipped[r["seed"]]) for r in records if shipped.get(r["seed"], {}).get("steps") == r["steps"]]
+        if sum(_flat(r, base) for r, base in same) >= STOP_SEEDS:
+            names.add(variant)
+    return names
+
+
+def skip_reason(out: Path, task: str, variant: str, variants: list[str]) -> str | None:
+    """Why the stopping rule says (task, variant)'s next job no longer runs, or None. ``variants``: the
+    screening's (the references aside); those only ordering has are read from its records."""
+    off = stopped(out)
+    if variant in off:
+        return f"stopped (at the shipped layer's level on {STOP_SEEDS} ordering seeds)"
+    groups = grouped(out)
+    references = {name for _, name, _ in REFERENCES}
+    everyone = dict.fromkeys([*variants, *(v for t, v in groups if t == "ordering" and v not in references)])
+    left = [v for v in everyone if v not in off]
+    settled = len(left) <= 2 and all(len(groups.get(("ordering", v), [])) >= STOP_SEEDS for v in left)
+    if settled and len(groups.get((task, variant), [])) >= STOP_SEEDS:
+        return f"settled: {' and '.join(left) or 'none'} left, each with {STOP_SEEDS} ordering seeds"
+    return None
+
+
 def weakest(records: list[dict], classes, step: int) -> tuple[str | None, float | None]:
     """The class of ``classes`` with the lowest mean accuracy over ``records`` at ``step``, and that mean."""
     finals = {c: _mean([_at(r["concept_accuracy"].get(c, {}), step) for r in records]) for c in classes}
@@ -192,9 +244,15 @@ def weakest(records: list[dict], classes, step: int) -> tuple[str | None, float 
     return name, finals.get(name)
 
 
-def table(out: Path) -> str:
-    """One row per task × variant: means over seeds of what the protocol judges on."""
+def _label(variant: str, off: set[str]) -> str:
+    return f"{variant} (*stopped*)" if variant in off else variant
+
+
+def table(out: Path, stop: bool = False) -> str:
+    """One row per task × variant: means over seeds of what the protocol judges on (``stop``: the stopping
+    rule's variants marked)."""
     groups = grouped(out)
+    off = stopped(out) if stop else set()
     shipped = {(t, r["seed"]): r["val_l1"] for (t, v), rs in groups.items() if v == "as shipped" for r in rs}
     rows = [
         "| task | variant | seeds | concept acc. @1000 / @2000 / end | weakest class at the end "
@@ -213,7 +271,7 @@ def table(out: Path) -> str:
         reach = _mean([r.get("reach", {}).get(DIRECTED[task]) for r in records])
         signal = _mean([statistics.median(r["concept_signal"]) if r["concept_signal"] else None for r in records])
         rows.append(
-            f"| {task} | {variant} | {len(records)} | {' / '.join(fmt(a) for a in acc)} "
+            f"| {task} | {_label(variant, off)} | {len(records)} | {' / '.join(fmt(a) for a in acc)} "
             f"| {low or '-'} {fmt(low_acc)} | {fmt(l1, '{:.4f}')} ({fmt(ratio, '{:.3f}')}) "
             f"| {fmt(_mean([r['train_configs']['mean_score'] for r in records]))} "
             f"| {fmt(_mean([r['train_configs']['success_rate'] for r in records]), '{:.0%}')} "
@@ -227,10 +285,11 @@ def points(end: int, every: int = 2000) -> list[int]:
     return [*range(every, end, every), end]
 
 
-def along(out: Path) -> str:
+def along(out: Path, stop: bool = False) -> str:
     """Concept accuracy along training against Heads at every 2000 steps (the issue's target), and for
     ordering the per-zone colour classes, which the protocol judges separately; means over seeds."""
     groups = grouped(out)
+    off = stopped(out) if stop else set()
     rows = [
         "| task | variant | seeds | concept acc. at every 2000 steps and the end | ≥ Heads at each point "
         "| colour classes at the same points | weakest colour class at the end |",
@@ -255,7 +314,7 @@ def along(out: Path) -> str:
         colours = sorted({c for r in records for c in r["concept_accuracy"] if c.endswith("_color")})
         low, low_acc = weakest(records, colours, at[-1])
         rows.append(
-            f"| {task} | {variant} | {len(records)} | {' / '.join(fmt(a) for a in mean)} | {versus} "
+            f"| {task} | {_label(variant, off)} | {len(records)} | {' / '.join(fmt(a) for a in mean)} | {versus} "
             f"| {' / '.join(fmt(a) for a in curve(records, colours, at)) if colours else '-'} "
             f"| {f'{low} {fmt(low_acc)}' if low else '-'} |"
         )
@@ -265,9 +324,9 @@ def along(out: Path) -> str:
 def main() -> int:
     args, common = parse()
     if args.table is not None:
-        print(table(args.table))
+        print(table(args.table, args.stop))
         print()
-        print(along(args.table))
+        print(along(args.table, args.stop))
         return 0
     from conceptact.data import LeRobotDataset
     from conceptact.training import TrainConfig, apply_overrides
@@ -305,12 +364,15 @@ def main() -> int:
                         "overrides": overrides,
                         "run": str(root / "runs" / f"s{seed}"),
                         "result": str(result),
+                        "stop": args.stop,
+                        "out": str(args.out),
+                        "variants": [name for _, name, _ in plan[len(REFERENCES) :]],
                     }
                 )
     map_in_processes(job, specs, worker_count(len(specs), args.workers))
-    print(table(args.out))
+    print(table(args.out, args.stop))
     print()
-    print(along(args.out))
+    print(along(args.out, args.stop))
     return 0
 
 

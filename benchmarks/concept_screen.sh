@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Concept-signal screening (issue 49): the protocol's variants (docs/learning.md, "Concept signal"), both tasks,
-# dev seeds 0, 1, 2, seed by seed so that every variant has its first seed before any has its third. One
-# process per task, one core each. Resumable: finished jobs are skipped, a stopped one resumes.
+# dev seeds 0, 1, 2, seed by seed so that every variant has its first seed before any has its third; within a
+# seed the ordering jobs first, then the sorting ones, two side by side (one core each), under the protocol's
+# stopping rule (bench_concept_screen.py --stop). Resumable: finished jobs are skipped, an interrupted one resumes.
 #
 #   benchmarks/concept_screen.sh [OUT]                                # OUT defaults to outputs/screen
 #   benchmarks/concept_screen.sh --full OUT "NAME: --policy.FIELD=VALUE ..." ...
@@ -66,9 +67,21 @@ screen() {  # DATA VARIANT-ARGS...: the jobs of DATA's task, seed by seed, one a
   done
 }
 
-screen "$(data sorting 3)" "${SORTING[@]}" > "$OUT.sorting.log" 2>&1 &
-sorting=$!
-screen "$(data ordering 2)" "${ORDERING[@]}" > "$OUT.ordering.log" 2>&1 &
-ordering=$!
-wait $sorting; wait $ordering
-"$PY" "$SNAP/benchmarks/bench_concept_screen.py" --table "$OUT"
+sorting_data=$(data sorting 3)
+ordering_data=$(data ordering 2)
+if [ $FULL = 1 ]; then  # one process per task
+  screen "$sorting_data" "${SORTING[@]}" > "$OUT.sorting.log" 2>&1 &
+  sorting=$!
+  screen "$ordering_data" "${ORDERING[@]}" > "$OUT.ordering.log" 2>&1 &
+  ordering=$!
+  wait $sorting; wait $ordering
+  "$PY" "$SNAP/benchmarks/bench_concept_screen.py" --table "$OUT"
+else  # the ordering jobs decide the stopping rule: they go first
+  for seed in 0 1 2; do
+    "$PY" "$SNAP/benchmarks/bench_concept_screen.py" --dataset "$ordering_data" --seeds "$seed" --workers 2 --stop \
+      --out "$OUT" "${ORDERING[@]}" >> "$OUT.ordering.log" 2>&1
+    "$PY" "$SNAP/benchmarks/bench_concept_screen.py" --dataset "$sorting_data" --seeds "$seed" --workers 2 --stop \
+      --out "$OUT" "${SORTING[@]}" >> "$OUT.sorting.log" 2>&1
+  done
+  "$PY" "$SNAP/benchmarks/bench_concept_screen.py" --table "$OUT" --stop
+fi

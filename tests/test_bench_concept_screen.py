@@ -72,6 +72,50 @@ def test_the_tables_compare_a_variant_with_the_references_on_the_seeds_both_have
     assert "| 0.1550 (1.100) |" in row
 
 
+def test_the_stopping_rule_stops_what_stays_at_the_shipped_layers_level(tmp_path):
+    def record(task, variant, seed, at2000, at3000, steps=3000):
+        path = tmp_path / task / bench.slug(variant) / f"s{seed}.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        accuracy = {"mean": {"500": 0.3, "2000": at2000, "3000": at3000}}
+        fields = {"task": task, "variant": variant, "seed": seed, "steps": steps, "concept_accuracy": accuracy}
+        fields |= {"val_l1": 0.1, "train_configs": {"mean_score": 1.0, "success_rate": 0.5}, "concept_signal": []}
+        path.write_text(json.dumps(fields))
+
+    variants = ["flat", "learns", "late", "elsewhere"]
+    for seed in (0, 1):
+        record("ordering", "as shipped", seed, 0.40, 0.40)
+        record("ordering", "Heads as shipped", seed, 0.40, 0.40)  # a reference is never stopped
+        record("ordering", "flat", seed, 0.44, 0.42)  # within 0.05 at both points, on both seeds
+        record("ordering", "learns", seed, 0.70, 0.80)
+    record("ordering", "late", 0, 0.42, 0.40)
+    record("ordering", "late", 1, 0.42, 0.50)  # 0.10 above at the end: not flat on this seed
+    record("ordering", "elsewhere", 0, 0.41, 0.41)
+    record("ordering", "elsewhere", 1, 0.41, 0.41, steps=12000)  # no shipped record at this budget
+    assert bench.stopped(tmp_path) == {"flat"}
+    assert "stopped" in bench.skip_reason(tmp_path, "sorting", "flat", variants)  # on both tasks
+    spec = {"stop": True, "out": str(tmp_path), "task": "sorting", "variant": "flat", "seed": 2}
+    assert bench.job({**spec, "variants": variants}) is None  # read at the job's start: nothing trains
+    # three left (learns, late, elsewhere): the third seeds still run
+    assert bench.skip_reason(tmp_path, "ordering", "learns", variants) is None
+    record("ordering", "elsewhere", 2, 0.41, 0.42)
+    record("ordering", "as shipped", 2, 0.40, 0.40)
+    assert bench.stopped(tmp_path) == {"flat", "elsewhere"}
+    # two left, each with two ordering seeds: no job gives a (task, variant) its third seed
+    assert "settled: learns and late left" in bench.skip_reason(tmp_path, "ordering", "learns", variants)
+    assert bench.skip_reason(tmp_path, "ordering", "Heads as shipped", variants).startswith("settled")
+    assert bench.skip_reason(tmp_path, "sorting", "learns", variants) is None  # sorting has none of its seeds
+    # a variant only ordering screens counts among those left, for sorting's jobs too
+    record("ordering", "pool first", 0, 0.70, 0.70)
+    record("ordering", "pool first", 1, 0.70, 0.70)
+    for seed in (0, 1):
+        record("sorting", "learns", seed, 0.9, 0.9)
+    assert bench.skip_reason(tmp_path, "sorting", "learns", variants) is None
+    assert bench.skip_reason(tmp_path, "sorting", "learns", [*variants, "pool first"]) is None
+    rows = bench.table(tmp_path, stop=True) + bench.along(tmp_path, stop=True)
+    assert "| ordering | flat (*stopped*) | 2 |" in rows and "| ordering | learns | 2 |" in rows
+    assert "(*stopped*)" not in bench.table(tmp_path)  # marked only when asked
+
+
 @pytest.mark.slow
 def test_screening_at_a_toy_size(tmp_path):
     from conceptact.sim.collect import collect_demonstrations
