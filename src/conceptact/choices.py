@@ -8,6 +8,7 @@ Tests hold each set equal to the registry it names (policies, presets, tasks, ru
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any, Literal, get_args
 
 Method = Literal["act", "conceptact", "conceptact-heads", "lav-act"]
@@ -63,6 +64,32 @@ def check_overrides(where: str, overrides: dict[str, Any], cls: type, what: str 
         expected = hints.get(name, Any)
         if not _fits(value, expected):
             raise ValueError(f"{where}.{name}={value!r}: expected {_describe(expected)}")
+
+
+def check_literal_fields(config: Any) -> None:
+    """Raise ``ValueError`` (``Class.FIELD=VALUE: expected one of …``) for the first field of dataclass instance
+    ``config`` annotated with a ``Literal`` (or an optional one) whose value is not among its choices, so that a
+    config's closed sets are checked where they are declared, once for every field.
+    """
+    for name, hint in _literal_hints(type(config)).items():
+        value = getattr(config, name)
+        if not _fits(value, hint):
+            raise ValueError(f"{type(config).__name__}.{name}={value!r}: expected {_describe(hint)}")
+
+
+@functools.cache
+def _literal_hints(cls: type) -> dict[str, Any]:
+    import types
+    import typing
+
+    def literal(hint: Any) -> bool:
+        origin = typing.get_origin(hint)
+        if origin in (typing.Union, types.UnionType):
+            return any(literal(a) for a in typing.get_args(hint))
+        return origin is Literal
+
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls) if literal(hints.get(f.name))}
 
 
 def _fits(value: Any, hint: Any) -> bool:

@@ -26,8 +26,8 @@ def test_normal_embedding_init_changes_the_embeddings_alone():
     a, b = base.state_dict(), normal.state_dict()
     changed = {k for k in a if not torch.equal(a[k], b[k])}
     assert changed == {f"model.concept_layer.classes.{j}.embeddings" for j in range(len(SCHEMA.classes))}
-    stds = torch.cat([c.embeddings.flatten() for c in normal.model.concept_layer.classes]).std()
-    xavier = torch.cat([c.embeddings.flatten() for c in base.model.concept_layer.classes]).std()
+    stds = torch.cat([c.embeddings.flatten() for c in normal.model.concept_layer.classes]).detach().std()
+    xavier = torch.cat([c.embeddings.flatten() for c in base.model.concept_layer.classes]).detach().std()
     assert 0.8 < float(stds) < 1.2 and float(xavier) < 0.5  # Xavier on (C, 32) starts them far smaller
     small = _built(concept_embedding_init="normal", concept_embedding_std=0.1)
     assert float(torch.cat([c.embeddings.flatten() for c in small.model.concept_layer.classes]).std()) < 0.15

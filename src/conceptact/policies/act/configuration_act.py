@@ -6,7 +6,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from conceptact.choices import check_fields
+from conceptact.choices import check_fields, check_literal_fields
 
 
 @dataclass
@@ -60,6 +60,7 @@ class ACTConfig:
     weight_decay: float = 1e-4
 
     def __post_init__(self) -> None:
+        check_literal_fields(self)  # every field typed as a closed set, in this class and its subclasses
         self.cameras = tuple(self.cameras)
         self.backbone_channels = tuple(int(c) for c in self.backbone_channels)
         self.image_size = tuple(int(v) for v in self.image_size)

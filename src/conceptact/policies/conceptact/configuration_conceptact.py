@@ -59,26 +59,12 @@ class ConceptACTConfig(ConceptConfigMixin, ACTConfig):
     concept_arrangement: Literal["after", "beside"] = "after"
 
     def __post_init__(self) -> None:
-        super().__post_init__()
+        super().__post_init__()  # the Literal fields above included (choices.check_literal_fields)
         self._validate_concepts()
-        if self.concept_loss not in ("paper", "nll"):
-            raise ValueError(f"{type(self).__name__}.concept_loss={self.concept_loss!r}: expected 'paper' or 'nll'")
-        if self.lr_concept is not None and not self.lr_concept > 0:
-            raise ValueError(f"{type(self).__name__}.lr_concept={self.lr_concept}: expected a rate > 0, or None")
         name = type(self).__name__
-        if self.concept_embedding_init not in ("xavier", "normal"):
-            raise ValueError(
-                f"{name}.concept_embedding_init={self.concept_embedding_init!r}: expected 'xavier' or 'normal'"
-            )
+        if self.lr_concept is not None and not self.lr_concept > 0:
+            raise ValueError(f"{name}.lr_concept={self.lr_concept}: expected a rate > 0, or None")
         if not self.concept_embedding_std > 0:
             raise ValueError(f"{name}.concept_embedding_std={self.concept_embedding_std}: expected a std > 0")
-        if self.concept_pool not in ("all", "scene", "first"):
-            raise ValueError(f"{name}.concept_pool={self.concept_pool!r}: expected 'all', 'scene' or 'first'")
         if self.concept_pool == "scene" and "scene" not in self.cameras:
             raise ValueError(f"{name}.concept_pool='scene': no camera named 'scene' among {list(self.cameras)}")
-        if self.concept_arrangement not in ("after", "beside"):
-            raise ValueError(f"{name}.concept_arrangement={self.concept_arrangement!r}: expected 'after' or 'beside'")
-        if self.concept_proj_init not in ("xavier", "identity", "residual"):
-            raise ValueError(
-                f"{name}.concept_proj_init={self.concept_proj_init!r}: expected 'xavier', 'identity' or 'residual'"
-            )
