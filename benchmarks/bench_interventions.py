@@ -141,7 +141,9 @@ def main() -> int:
         _key(r["label"], r["split"], r["interventions"], r.get("control")) for r in _read(args.out / "rollouts.jsonl")
     }
     measured = {r["label"] for r in _read(args.out / "sensitivity.jsonl")}
-    obs = fixed_observations(args.dataset) if args.dataset else None
+    labels = {item.partition("=")[0] for item in args.checkpoint}
+    # the fixed observations decode ten episodes' videos: only when a checkpoint still needs its sensitivity
+    obs = fixed_observations(args.dataset) if args.dataset and labels - measured else None
     for item in args.checkpoint:
         label, _, run = item.partition("=")
         args.policy_dir = resolve_policy_dir(Path(run))
