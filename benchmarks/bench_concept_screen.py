@@ -117,6 +117,11 @@ def job(spec: dict) -> dict | None:
     from conceptact.training.logger import read_metrics
 
     run = Path(spec["run"])
+    held = _hold(run)
+    if held is None or Path(spec["result"]).exists():  # the second: recorded by another process since planned
+        busy = "another process trains it" if held is None else "recorded meanwhile"
+        print(f"[{spec['task']} {spec['variant']} s{spec['seed']}] not run: {busy}", flush=True)
+        return None
     cfg = TrainConfig(
         datasets=[spec["dataset"]],
         method=spec["method"],
@@ -171,7 +176,22 @@ def job(spec: dict) -> dict | None:
         f"score {result.mean_score:.2f}; trained {record['train_time_s'] / 60:.1f} min, this call {wall / 60:.1f} min",
         flush=True,
     )
+    held.close()
     return record
+
+
+def _hold(run: Path):
+    """An open lock file beside ``run`` that this process alone holds (kept until the job returns), or None
+    when another process holds it: two chains that share OUT (the interventions chain trains the references
+    too) then never train one run at once."""
+    from conceptact.dirlock import lock
+
+    run.parent.mkdir(parents=True, exist_ok=True)
+    held = open(run.parent / f"{run.name}.lock", "a")  # held open for the job
+    if lock(held.fileno(), wait=False) is False:
+        held.close()
+        return None
+    return held
 
 
 def read_records(out: Path) -> list[dict]:

@@ -116,6 +116,18 @@ def test_the_stopping_rule_stops_what_stays_at_the_shipped_layers_level(tmp_path
     assert "(*stopped*)" not in bench.table(tmp_path)  # marked only when asked
 
 
+def test_a_job_another_process_holds_or_has_recorded_is_not_run(tmp_path):
+    run = tmp_path / "ordering" / "nll" / "runs" / "s1"
+    spec = {"task": "ordering", "variant": "nll", "seed": 1, "run": str(run), "result": str(run.parents[1] / "s1.json")}
+    first = bench._hold(run)
+    assert first is not None and bench._hold(run) is None  # flock: one holder per run
+    assert bench.job(spec) is None and not run.exists()  # skipped before any training
+    first.close()
+    Path(spec["result"]).write_text("{}")  # another process finished it after this one planned it
+    assert bench.job(spec) is None and not run.exists()
+    assert bench._hold(run) is not None  # released: the next holder gets it
+
+
 @pytest.mark.slow
 def test_screening_at_a_toy_size(tmp_path):
     from conceptact.sim.collect import collect_demonstrations
