@@ -41,6 +41,7 @@ from pathlib import Path
 WINDOW = 500  # steps per concept-accuracy window
 DIRECTED = {"sorting": "target", "ordering": "ordering"}
 REFERENCES = (("conceptact-heads", "Heads as shipped", []), ("conceptact", "as shipped", []))
+REFERENCE_NAMES = {name for _, name, _ in REFERENCES}
 STOP_MARGIN = 0.05  # the stopping rule: no more than this above the shipped layer's accuracy ...
 STOP_SEEDS = 2  # ... on this many ordering seeds stops a variant; this many seeds each settle the screening
 
@@ -226,13 +227,13 @@ def _flat(record: dict, shipped: dict) -> bool:
     return all(a is not None and b is not None and a <= b + STOP_MARGIN for a, b in zip(ours, ref))
 
 
-def stopped(out: Path) -> set[str]:
-    """The variants the stopping rule stops: STOP_SEEDS ordering seeds each flat against the shipped layer."""
-    groups = grouped(out)
+def stopped(groups: dict[tuple[str, str], list[dict]]) -> set[str]:
+    """The variants the stopping rule stops among ``groups`` (``grouped(OUT)``): STOP_SEEDS ordering seeds each
+    flat against the shipped layer."""
     shipped = {r["seed"]: r for r in groups.get(("ordering", REFERENCES[1][1]), [])}
     names = set()
     for (task, variant), records in groups.items():
-        if task != "ordering" or variant in {name for _, name, _ in REFERENCES}:
+        if task != "ordering" or variant in REFERENCE_NAMES:
             continue
         same = [(r, shipped[r["seed"]]) for r in records if shipped.get(r["seed"], {}).get("steps") == r["steps"]]
         if sum(_flat(r, base) for r, base in same) >= STOP_SEEDS:
@@ -243,12 +244,11 @@ def stopped(out: Path) -> set[str]:
 def skip_reason(out: Path, task: str, variant: str, variants: list[str]) -> str | None:
     """Why the stopping rule says (task, variant)'s next job no longer runs, or None. ``variants``: the
     screening's (the references aside); those only ordering has are read from its records."""
-    off = stopped(out)
+    groups = grouped(out)
+    off = stopped(groups)
     if variant in off:
         return f"stopped (at the shipped layer's level on {STOP_SEEDS} ordering seeds)"
-    groups = grouped(out)
-    references = {name for _, name, _ in REFERENCES}
-    everyone = dict.fromkeys([*variants, *(v for t, v in groups if t == "ordering" and v not in references)])
+    everyone = dict.fromkeys([*variants, *(v for t, v in groups if t == "ordering" and v not in REFERENCE_NAMES)])
     left = [v for v in everyone if v not in off]
     settled = len(left) <= 2 and all(len(groups.get(("ordering", v), [])) >= STOP_SEEDS for v in left)
     if settled and len(groups.get((task, variant), [])) >= STOP_SEEDS:
@@ -272,7 +272,7 @@ def table(out: Path, stop: bool = False) -> str:
     """One row per task × variant: means over seeds of what the protocol judges on (``stop``: the stopping
     rule's variants marked)."""
     groups = grouped(out)
-    off = stopped(out) if stop else set()
+    off = stopped(groups) if stop else set()
     shipped = {(t, r["seed"]): r["val_l1"] for (t, v), rs in groups.items() if v == "as shipped" for r in rs}
     rows = [
         "| task | variant | seeds | concept acc. @1000 / @2000 / end | weakest class at the end "
@@ -309,7 +309,7 @@ def along(out: Path, stop: bool = False) -> str:
     """Concept accuracy along training against Heads at every 2000 steps (the issue's target), and for
     ordering the per-zone colour classes, which the protocol judges separately; means over seeds."""
     groups = grouped(out)
-    off = stopped(out) if stop else set()
+    off = stopped(groups) if stop else set()
     rows = [
         "| task | variant | seeds | concept acc. at every 2000 steps and the end | ≥ Heads at each point "
         "| colour classes at the same points | weakest colour class at the end |",

@@ -91,7 +91,7 @@ def test_the_stopping_rule_stops_what_stays_at_the_shipped_layers_level(tmp_path
     record("ordering", "late", 1, 0.42, 0.50)  # 0.10 above at the end: not flat on this seed
     record("ordering", "elsewhere", 0, 0.41, 0.41)
     record("ordering", "elsewhere", 1, 0.41, 0.41, steps=12000)  # no shipped record at this budget
-    assert bench.stopped(tmp_path) == {"flat"}
+    assert bench.stopped(bench.grouped(tmp_path)) == {"flat"}
     assert "stopped" in bench.skip_reason(tmp_path, "sorting", "flat", variants)  # on both tasks
     spec = {"stop": True, "out": str(tmp_path), "task": "sorting", "variant": "flat", "seed": 2}
     assert bench.job({**spec, "variants": variants}) is None  # read at the job's start: nothing trains
@@ -99,7 +99,7 @@ def test_the_stopping_rule_stops_what_stays_at_the_shipped_layers_level(tmp_path
     assert bench.skip_reason(tmp_path, "ordering", "learns", variants) is None
     record("ordering", "elsewhere", 2, 0.41, 0.42)
     record("ordering", "as shipped", 2, 0.40, 0.40)
-    assert bench.stopped(tmp_path) == {"flat", "elsewhere"}
+    assert bench.stopped(bench.grouped(tmp_path)) == {"flat", "elsewhere"}
     # two left, each with two ordering seeds: no job gives a (task, variant) its third seed
     assert "settled: learns and late left" in bench.skip_reason(tmp_path, "ordering", "learns", variants)
     assert bench.skip_reason(tmp_path, "ordering", "Heads as shipped", variants).startswith("settled")
